@@ -36,48 +36,127 @@ def amplitude_spectrum(x: np.ndarray, fs: float, window: str = 'hann'):
     return np.fft.rfftfreq(n, 1.0 / fs), amp
 
 
+class HarmonicFit:
+    """Least-squares fit of the order x f_rot components of signals of ``length`` samples,
+    fed in pieces (:meth:`add`) in order: memory independent of the length.
+
+    As :func:`harmonic_fit`: the signals' tail is cut to a whole number of the slowest
+    component's periods (the earlier samples are skipped as they come), all orders fitted
+    jointly (mean, cos, sin per order) by normal equations; phases refer to the first sample.
+    Several channels (columns of a 2-D piece) share the design matrix. Harmonics come from
+    one complex exponential of the common base frequency raised to integer powers.
+    """
+
+    CHUNK = 1 << 16
+
+    def __init__(self, fs: float, f_rot: float, orders, length: int, channels: int = 1):
+        from fractions import Fraction
+
+        orders = [float(o) for o in orders]
+        if not orders or min(orders) <= 0:
+            raise ValueError(f'orders={orders!r} must be positive')
+        if not f_rot > 0:
+            raise ValueError(f'rotation frequency {f_rot!r} Hz must be positive')
+        fr = [Fraction(o).limit_denominator(16) for o in orders]
+        den = max(f.denominator for f in fr)
+        n_per = fs * den / f_rot                     # samples per common period
+        periods = int(length // n_per)
+        if periods < 1:
+            raise ValueError(f'signal of {length / fs:g} s is shorter than one period of '
+                             f'{f_rot / den:g} Hz')
+        n = min(int(round(periods * n_per)), int(length))
+        self.fs = fs
+        self.orders = orders
+        self.first = int(length) - n               # index of the first sample used
+        self._w0 = 2 * math.pi * f_rot / den       # base angular frequency
+        self._mult = [int(f * den) for f in fr]    # each order's multiple of it
+        m = 1 + 2 * len(orders)
+        self._G = np.zeros((m, m))
+        self._b = np.zeros((m, channels))
+        self._pos = 0                              # index of the next sample fed
+        self._rotations = np.exp(1j * (self._w0 / fs) * np.arange(min(self.CHUNK, n)))
+
+    def add(self, x: np.ndarray) -> None:
+        """The next ``len(x)`` samples ((N,) or (N, channels))."""
+        x = np.asarray(x, dtype=float)
+        x = x.reshape(x.shape[0], -1)
+        a0 = self._pos
+        self._pos += x.shape[0]
+        skip = max(0, self.first - a0)
+        m = self._G.shape[0]
+        top = max(self._mult)
+        for a in range(skip, x.shape[0], self.CHUNK):
+            seg = x[a:a + self.CHUNK]
+            k = seg.shape[0]
+            # base phasor: exact at the piece's start, exact unit rotations within it
+            z1 = np.exp(1j * (self._w0 * (a0 + a) / self.fs)) * self._rotations[:k]
+            A = np.empty((k, m), order='F')
+            A[:, 0] = 1.0
+            z = z1
+            for p in range(1, top + 1):
+                for i, mult in enumerate(self._mult):
+                    if mult == p:
+                        A[:, 1 + 2 * i] = z.real
+                        A[:, 2 + 2 * i] = z.imag
+                if p < top:
+                    z = z * z1
+            self._G += A.T @ A
+            self._b += A.T @ seg
+
+    def result(self, channel: int = 0) -> dict:
+        """{order: (amplitude, phase)} of one channel."""
+        coef = np.linalg.solve(self._G, self._b[:, channel])
+        return {o: (math.hypot(coef[1 + 2 * i], coef[2 + 2 * i]),
+                    math.atan2(-coef[2 + 2 * i], coef[1 + 2 * i]))
+                for i, o in enumerate(self.orders)}
+
+
 def harmonic_fit(x: np.ndarray, fs: float, f_rot: float, orders) -> dict:
     """{order: (amplitude, phase)} of the order x f_rot components, read off exactly.
 
     The signal's tail is cut to a whole number of the slowest component's periods and all
     orders are fitted jointly by least squares (mean, cos, sin per order): no FFT bin, no
-    leakage, exact for a signal made of those components whatever the sampling.
+    leakage, exact for a signal made of those components whatever the sampling. Normal
+    equations accumulated over chunks (:class:`HarmonicFit`): exact least squares, memory
+    O(chunk), far faster than a QR of the whole design matrix for long records.
     """
-    from fractions import Fraction
-
     x = np.asarray(x, dtype=float)
-    orders = [float(o) for o in orders]
-    if not orders or min(orders) <= 0:
-        raise ValueError(f'orders={orders!r} must be positive')
-    if not f_rot > 0:
-        raise ValueError(f'rotation frequency {f_rot!r} Hz must be positive')
-    den = max(Fraction(o).limit_denominator(16).denominator for o in orders)
-    n_per = fs * den / f_rot                     # samples per common period
-    periods = int(x.size // n_per)
-    if periods < 1:
-        raise ValueError(f'signal of {x.size / fs:g} s is shorter than one period of '
-                         f'{f_rot / den:g} Hz')
-    n = min(int(round(periods * n_per)), x.size)
-    seg = x[-n:]
-    # normal equations accumulated over chunks: exact least squares, memory O(chunk), and far
-    # faster than a QR of the whole (n, 2m + 1) design matrix for long records
-    w = 2 * math.pi * f_rot * np.asarray(orders)
-    m = 1 + 2 * len(orders)
-    G = np.zeros((m, m))
-    b = np.zeros(m)
-    first = x.size - n                             # phases refer to the first sample of x
-    for a in range(0, n, 1 << 18):
-        t = (first + a + np.arange(min(1 << 18, n - a))) / fs
-        ph = np.outer(t, w)
-        A = np.empty((t.size, m))
-        A[:, 0] = 1.0
-        A[:, 1::2] = np.cos(ph)
-        A[:, 2::2] = np.sin(ph)
-        G += A.T @ A
-        b += A.T @ seg[a:a + t.size]
-    coef = np.linalg.solve(G, b)
-    return {o: (math.hypot(coef[1 + 2 * i], coef[2 + 2 * i]),
-                math.atan2(-coef[2 + 2 * i], coef[1 + 2 * i])) for i, o in enumerate(orders)}
+    fit = HarmonicFit(fs, f_rot, orders, x.size)
+    fit.add(x)
+    return fit.result()
+
+
+class OrbitExtent:
+    """:func:`orbit_summary` of a signal fed in pieces: extrema and means, O(1) memory."""
+
+    def __init__(self):
+        self.lo = np.full(2, np.inf)
+        self.hi = np.full(2, -np.inf)
+        self.abs_max = np.zeros(2)
+        self.sum = np.zeros(2)
+        self.n = 0
+
+    def add(self, xy: np.ndarray) -> None:
+        """Samples (N, 2) of x and y."""
+        if xy.shape[0] == 0:
+            return
+        self.lo = np.minimum(self.lo, xy.min(axis=0))
+        self.hi = np.maximum(self.hi, xy.max(axis=0))
+        self.abs_max = np.maximum(self.abs_max, np.abs(xy).max(axis=0))
+        self.sum += xy.sum(axis=0)
+        self.n += xy.shape[0]
+
+    def summary(self) -> dict:
+        out = {}
+        for j, name in enumerate('xy'):
+            out[f'p2p_{name}'] = float(self.hi[j] - self.lo[j])
+            out[f'amplitude_{name}'] = 0.5 * out[f'p2p_{name}']
+            out[f'max_abs_{name}'] = float(self.abs_max[j])
+            out[f'min_{name}'] = float(self.lo[j])
+            out[f'max_{name}'] = float(self.hi[j])
+            out[f'mean_{name}'] = float(self.sum[j] / self.n)
+        out['range'] = max(out['p2p_x'], out['p2p_y'])
+        return out
 
 
 def harmonics(x, fs, f_rot, orders=(0.5, 1.0, 2.0, 3.0)) -> dict:
@@ -93,18 +172,9 @@ def orbit_summary(x: np.ndarray, y: np.ndarray) -> dict:
     "maximum amplitude" that includes the gravity sag in y; 'amplitude' is half the
     peak-to-peak; 'range' the larger peak-to-peak of the two (the orbit's extent).
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    out = {}
-    for name, v in (('x', x), ('y', y)):
-        out[f'p2p_{name}'] = float(v.max() - v.min())
-        out[f'amplitude_{name}'] = 0.5 * out[f'p2p_{name}']
-        out[f'max_abs_{name}'] = float(np.max(np.abs(v)))
-        out[f'min_{name}'] = float(v.min())
-        out[f'max_{name}'] = float(v.max())
-        out[f'mean_{name}'] = float(v.mean())
-    out['range'] = max(out['p2p_x'], out['p2p_y'])
-    return out
+    acc = OrbitExtent()
+    acc.add(np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)]))
+    return acc.summary()
 
 
 # --- Poincare sections and motion classes -----------------------------------------------------
@@ -162,44 +232,22 @@ def classify(points: np.ndarray, orbit_size: float, tol: float = 2e-3,
 
 
 # --- building systems over a sweep, and running them ------------------------------------------
-def systems_for(model: SpindleModel, ops, tables: bool = True) -> list:
-    """RotorSystems for many operating points, with inner-ring stiffness interpolated from a
-    table over speed (one Jones solve per distinct fit and table speed, not per point)."""
-    from .stiffness import SIDES, StiffnessTable, inner_damping
-    from .clearance import outer_ring_state
-    from .interference import inner_ring_stiffness_table
-    from .clearance import contact_law
-
-    ops = list(ops)
-    speeds = np.array([op.speed for op in ops])
-    grid = np.linspace(speeds.min(), speeds.max(), 41) if np.ptp(speeds) > 0 else speeds[:1]
-    grid = np.unique(np.concatenate([grid, speeds])) if len(np.unique(speeds)) <= 41 else grid
-    interferences = np.unique([op.interference for op in ops])
-    k_in = {s: inner_ring_stiffness_table(model, s, interferences, grid) for s in SIDES}
-    table = StiffnessTable(grid, np.zeros(1), interferences, {}, k_in)
-    k, n, gc, hc, nb, series = contact_law(model)
-    out = []
-    for op in ops:
-        vals = dict(m_r=model.rotor_mass, m_bL=model.outer_ring_mass_left,
-                    m_bR=model.outer_ring_mass_right, unbalance=model.unbalance,
-                    g=model.gravity)
-        for s, tag in zip(SIDES, ('L', 'R')):
-            K_r = model.combine(table.inner(s, op.speed, op.interference))
-            outer = outer_ring_state(model, s, op.clearance, op.speed)
-            K_b = model.combine(outer.stiffness)
-            vals.update({f'K_r{tag}': K_r, f'C_r{tag}': inner_damping(model, K_r, op.speed),
-                         f'C_b{tag}': model.outer_beta * K_b, f'clr_{tag}': outer.clearance})
-        out.append(dyn.assemble(vals, k, n, gc, hc, nb, series, op.speed, tables=tables))
-    return out
+def systems_for(model: SpindleModel, ops, tables: bool = True, rotor=None) -> list:
+    """Systems of ``rotor`` (default: the lumped model) for many operating points."""
+    return _rotor(rotor).build_many(model, ops, tables)
 
 
-def starts_for(systems, start: str) -> list:
-    """Initial states for each system: static equilibrium (warm-started) or bore centre."""
-    if start == 'centre':
-        return [np.zeros(dyn.NSTATE) for _ in systems]
-    if start != 'equilibrium':
+def starts_for(systems, start: str, rotor=None) -> list:
+    """Initial states for each system: static equilibrium or bore centre."""
+    if start not in dyn.START_MODES:
         raise ValueError(f'start={start!r}: allowed {", ".join(dyn.START_MODES)}')
-    return [np.concatenate([dyn.static_equilibrium(s), np.zeros(dyn.NDOF)]) for s in systems]
+    r = _rotor(rotor)
+    return [r.start_state(s, start) for s in systems]
+
+
+def _rotor(rotor):
+    from .rotor import rotor_model
+    return rotor if rotor is not None else rotor_model('lumped')
 
 
 @dataclass(frozen=True)
@@ -214,25 +262,28 @@ class SweepResult:
     start: str
     n_rev: int
     n_skip: int
+    dof_names: tuple = dyn.DOF_NAMES
 
     def max_amplitude(self, dof: str = 'y_r') -> np.ndarray:
         """Largest |displacement| from the bore centre per case (the paper's Figs. 17-19)."""
-        j = dyn.DOF_NAMES.index(dof)
+        j = self.dof_names.index(dof)
         return np.max(np.abs(self.extrema[:, :, j]), axis=1)
 
     def peak_to_peak(self, dof: str = 'y_r') -> np.ndarray:
-        j = dyn.DOF_NAMES.index(dof)
+        j = self.dof_names.index(dof)
         return self.extrema[:, 1, j] - self.extrema[:, 0, j]
 
 
 def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
           start: str = 'equilibrium', dt: float = 1e-5, threads=None, chunk: int = 0,
-          progress=None) -> SweepResult:
+          progress=None, rotor=None) -> SweepResult:
     """Run every operating point to ``n_rev`` revolutions in parallel; classify each.
 
     ``chunk`` > 0 runs in batches of that many cases and calls ``progress(n_done)`` after each
-    (for progress bars); 0 runs all at once.
+    (for progress bars); 0 runs all at once. ``rotor``: a :class:`~.rotor.RotorModel`
+    (default: the lumped model).
     """
+    rotor = _rotor(rotor)
     ops = tuple(ops)
     if not ops:
         raise ValueError('sweep needs at least one operating point')
@@ -240,16 +291,16 @@ def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
         raise ValueError(f'revs={n_rev} with transient_revs={n_skip} leaves {n_rev - n_skip} '
                          f'section points: allowed revs - transient_revs >= '
                          f'{2 * MAX_PERIOD + 2}')
-    systems = systems_for(model, ops, tables=False)     # the worker threads fill them
+    systems = rotor.build_many(model, ops, tables=False)     # the worker threads fill them
     speeds = [o.speed for o in ops]
     for i in {int(np.argmin(speeds)), int(np.argmax(speeds))}:   # damping / modes extremes
-        dyn.check_step(systems[i], dyn.static_equilibrium(systems[i]), dt)
-    starts = starts_for(systems, start)
+        rotor.check_step(systems[i], rotor.equilibrium(systems[i]), dt)
+    starts = starts_for(systems, start, rotor)
     chunk = chunk or len(ops)
     parts = []
     for a in range(0, len(ops), chunk):
-        parts.append(dyn.run_cases(systems[a:a + chunk], starts[a:a + chunk], n_rev, n_skip,
-                                   dt, threads))
+        parts.append(rotor.run_cases(systems[a:a + chunk], starts[a:a + chunk], n_rev, n_skip,
+                                     dt, threads))
         if progress:
             progress(min(a + chunk, len(ops)))
     sections = np.concatenate([p[0] for p in parts])
@@ -260,10 +311,12 @@ def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
         if status[i] != dyn.STATUS_OK:
             motions.append(None)
             continue
-        size = float(np.max(extrema[i, 1, :2] - extrema[i, 0, :2]))
-        motions.append(classify(sections[i][:, [0, 1, 6, 7]] * [1, 1, 1 / ops[i].speed,
-                                                                 1 / ops[i].speed], size))
-    return SweepResult(ops, sections, extrema, tuple(motions), status, start, n_rev, n_skip)
+        pos = rotor.probe(sections[i])
+        size = rotor.orbit_size(extrema[i])
+        motions.append(classify(np.column_stack([pos, rotor.probe_velocity(sections[i]) /
+                                                 ops[i].speed]), size))
+    return SweepResult(ops, sections, extrema, tuple(motions), status, start, n_rev, n_skip,
+                       rotor.dof_names)
 
 
 def bifurcation(model: SpindleModel, op: OperatingPoint, speeds_rpm, **kw) -> SweepResult:

@@ -1,0 +1,156 @@
+"""The rotor-model interface: what the engine, the sweeps and fit design need of a rotor model.
+
+A rotor model turns the spindle data (:class:`~.params.SpindleModel`) and an operating point
+into a *system*: an opaque, immutable object that its own compiled integrator runs. Everything
+else talks to the model only through this interface, so a second model (a flexible rotor, say)
+plugs in without touching the engine, the node or the sweeps:
+
+=========================  ==================================================================
+method                     what it gives
+=========================  ==================================================================
+``dof_names``              names of the position coordinates; the state is positions then
+                           velocities, ``n_state = 2 * len(dof_names)``
+``stations``               axial stations the probe (vibrometer) can look at; first = default
+``build``                  the system at one operating point (exact fit models), or with the
+                           inner-ring stiffness from a table (``inner``), for ramps
+``build_many``             systems for many operating points (sweeps)
+``equilibrium``            static rest state under gravity (velocities zero)
+``start_state``            the initial state of a named start ('equilibrium', 'centre')
+``natural_frequencies``    damped natural frequencies (Hz) linearised about a state
+``check_step`` /           refuse an RK4 step the linearised system cannot take / the number
+``substeps``               of RK4 steps per sample that it can
+``integrate``              compiled fixed-step block integrator (releases the GIL)
+``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
+``probe``                  (N, 2) displacement (x, y) the probe sees at a station, from states
+``orbit_size``             the probe orbit's extent from a sweep case's position extrema
+``with_unbalance``         the same system with another unbalance (no rebuild)
+``supports``               per-side support values for diagnostics (SI)
+=========================  ==================================================================
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+STATUS_OK = 0
+
+
+class RotorModel(abc.ABC):
+    """Interface of a rotor model; see the module docstring for the contract."""
+
+    name: str = ''
+    dof_names: tuple = ()
+    stations: tuple = ()
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.dof_names)
+
+    @property
+    def n_state(self) -> int:
+        return 2 * len(self.dof_names)
+
+    def station(self, name: str | None) -> str:
+        """The probe station ``name`` (default: the first), ValueError naming the allowed."""
+        if name is None:
+            return self.stations[0]
+        if name not in self.stations:
+            raise ValueError(f'probe_station={name!r}: allowed {", ".join(self.stations)} '
+                             f'for the {self.name} rotor model')
+        return name
+
+    @abc.abstractmethod
+    def build(self, model, op, inner=None):
+        """System at ``op``; ``inner(side, speed) -> k_r`` of one bearing replaces the exact
+        inner-ring solve when given."""
+
+    @abc.abstractmethod
+    def build_many(self, model, ops, tables: bool = True) -> list:
+        """Systems for many operating points."""
+
+    @abc.abstractmethod
+    def equilibrium(self, system) -> np.ndarray:
+        """Static rest state (n_state,) under gravity, no unbalance."""
+
+    @abc.abstractmethod
+    def start_state(self, system, start: str, rest: np.ndarray | None = None) -> np.ndarray:
+        """Initial state for ``start``; ``rest`` is the equilibrium when already known."""
+
+    @abc.abstractmethod
+    def natural_frequencies(self, system, rest: np.ndarray) -> np.ndarray:
+        """Damped natural frequencies (Hz, ascending) linearised about ``rest``."""
+
+    @abc.abstractmethod
+    def check_step(self, system, rest: np.ndarray, dt: float) -> None:
+        """ValueError naming step_s and the allowed step when RK4 cannot take ``dt``."""
+
+    @abc.abstractmethod
+    def substeps(self, system, rest: np.ndarray, sample_period: float, most: int) -> int:
+        """Fewest RK4 steps per sample (<= ``most``) that the linearised system allows."""
+
+    @abc.abstractmethod
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+        """Advance ``y`` in place by ``nsteps`` RK4 steps; every ``stride``-th state into
+        ``out``. Returns (status, steps done); status 0 is ok."""
+
+    @abc.abstractmethod
+    def good_rows(self, steps: int, stride: int) -> int:
+        """Rows of ``out`` that hold good states when a run stopped after ``steps``."""
+
+    @abc.abstractmethod
+    def diverged(self, status: int, time: float, state: np.ndarray) -> ValueError:
+        """The exception describing a run that stopped with ``status`` at ``time``."""
+
+    @abc.abstractmethod
+    def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
+        """(sections (S, K, n_state), extrema (S, 2, n_dof), status (S,), steps (S,))."""
+
+    @abc.abstractmethod
+    def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
+        """(N, 2) displacement (x, y), m, at ``station`` for states (N, n_state)."""
+
+    @abc.abstractmethod
+    def orbit_size(self, extrema: np.ndarray) -> float:
+        """The orbit's extent at the probe (m) from a case's position extrema (2, n_dof)."""
+
+    def probe_velocity(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
+        """(N, 2) velocity, m/s, at ``station`` (the probe map is linear in the positions)."""
+        nd = self.n_dof
+        v = np.zeros_like(states)
+        v[:, :nd] = states[:, nd:]
+        return self.probe(v, station)
+
+    @abc.abstractmethod
+    def with_unbalance(self, system, unbalance: float):
+        """``system`` with unbalance ``unbalance`` (kg m)."""
+
+    @abc.abstractmethod
+    def supports(self, system) -> dict:
+        """{side: {'K_r', 'K_b', 'C_r', 'C_b', 'clearance'}} in SI, for diagnostics."""
+
+
+_MODELS = {}
+
+
+def register(cls):
+    """Class decorator: make a RotorModel available by its ``name``."""
+    _MODELS[cls.name] = cls
+    return cls
+
+
+def rotor_model(name: str = 'lumped') -> RotorModel:
+    """The rotor model called ``name``, ValueError naming the allowed ones."""
+    from . import lumped  # noqa: F401  (registers itself)
+    if name not in _MODELS:
+        raise ValueError(f'rotor_model={name!r}: allowed {", ".join(sorted(_MODELS))}')
+    return _MODELS[name]()
+
+
+def rotor_models() -> tuple:
+    from . import lumped  # noqa: F401
+    return tuple(sorted(_MODELS))
+
+
+__all__ = ['RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK']

@@ -1,0 +1,168 @@
+"""The engine without ROS: ``spindle-sim simulate`` (analysis) and ``simulate --out`` (MCAP).
+
+Both run :class:`.simulation.Simulation` / :class:`.integrator.Integrator` at
+``real_time_factor`` 0 on the node's own parameter values (:func:`values_for` fills them from
+the command line and validates them with the node's validator), so a recording made here is
+the node's recording: the same topics, types, QoS, layout and, for the same settings and seed,
+the same samples. Memory does not grow with the duration: samples are analysed and written
+chunk by chunk.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from ..core.analysis import HarmonicFit, OrbitExtent
+from ..core.params import check_range
+from ..core.rotor import rotor_model
+from ..interface import TOPICS
+from . import settings as S
+from .integrator import Integrator
+from .simulation import CHUNK_BLOCKS, Simulation
+from .sinks import McapSink
+
+HARMONIC_ORDERS = (0.5, 1.0, 2.0, 3.0)
+
+
+class StderrLog:
+    """A logger for the headless paths: info and warnings on stderr when ``verbose``."""
+
+    def __init__(self, verbose: bool = True):
+        self.verbose = verbose
+
+    def _say(self, level, text):
+        if self.verbose:
+            print(f'[spindle-sim] {level}: {text}', file=sys.stderr)
+
+    def info(self, text):
+        self._say('info', text)
+
+    def warning(self, text):
+        self._say('warning', text)
+
+    def error(self, text):
+        self._say('error', text)
+
+
+def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
+               **overrides) -> dict:
+    """The node's parameter values with ``overrides`` (parameter names), the sample rate from
+    ``step_s`` and real_time_factor 0, validated as the node validates them."""
+    step = check_range('step_s', step_s, 1e-6, 1e-3, 's')
+    fs = float(round(1.0 / step, 6))
+    v = S.defaults()
+    for k in ('publish_rate_hz', 'decimated_rate_hz'):
+        ratio = fs / v[k]
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ValueError(f'step_s={step_s:g}: the sample rate {fs:g} Hz must be a whole '
+                             f'multiple of {k} = {v[k]:g} Hz (e.g. step_s 1e-5, 5e-6, 2e-5)')
+    v.update({k: val for k, val in overrides.items() if val is not None})
+    v.update(sample_rate_hz=fs, real_time_factor=0.0)
+    if ideal_vibrometer:
+        v.update(S.IDEAL_VIBROMETER)
+    S.validate(v, list(v), model)
+    return v
+
+
+def samples_for(values: dict, duration_s: float) -> int:
+    """Samples of ``duration_s`` (validated: positive, finite, at most 3600 s)."""
+    d = check_range('duration_s', duration_s, 1e-6, 3600.0, 's')
+    n = int(round(d * values['sample_rate_hz']))
+    if n < 1:
+        raise ValueError(f'duration_s={duration_s!r} is shorter than one sample')
+    return n
+
+
+def record(model, values: dict, path: str, duration_s: float, compression: str = 'none',
+           progress=None, rotor=None, log=None) -> dict:
+    """Simulate ``duration_s`` and write the node's topics to ``path`` (MCAP)."""
+    total = samples_for(values, duration_s)
+    if values['speed_rpm'] <= 0:
+        raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
+    sim = Simulation(values, model, None, log or StderrLog(False), rotor or rotor_model())
+    t0 = time.perf_counter()
+    with McapSink(path, compression=compression) as sink:
+        sim.sink = sink
+        sim.run(total, diagnostics_every=int(round(values['sample_rate_hz'])),
+                progress=progress)
+    wall = time.perf_counter() - t0
+    fs = values['sample_rate_hz']
+    return {'path': str(path), 'simulated_s': round(total / fs, 9), 'wall_s': wall,
+            'real_time_factor': total / fs / wall, 'samples': total,
+            'messages': {TOPIC_NAMES[k]: n for k, n in sink.counts.items()}}
+
+
+def steady(model, values: dict, duration_s: float, transient_s: float, data: str | None = None,
+           progress=None, rotor=None, log=None) -> dict:
+    """Simulate and analyse the probe's true motion after ``transient_s``, chunk by chunk:
+    orbit extent, harmonics (0.5X-3X), natural frequencies, equilibrium, supports (SI);
+    every state written to ``data`` (.csv / .npy / .npz) as it comes."""
+    from ..io.columns import ColumnWriter
+    rotor = rotor or rotor_model()
+    total = samples_for(values, duration_s)
+    fs = values['sample_rate_hz']
+    skip = int(round(transient_s * fs))
+    f_rot = values['speed_rpm'] / 60.0
+    integ = Integrator(values, model, rotor, log or StderrLog(False))
+    fit = HarmonicFit(fs, f_rot, HARMONIC_ORDERS, total - skip, channels=2)
+    ext = OrbitExtent()
+    names = ['t_s'] + [f'{n}_m' for n in rotor.dof_names]
+    writer = ColumnWriter(data, names, total) if data else None
+    done = 0
+    try:
+        while done < total:
+            blk = integ.chunk(CHUNK_BLOCKS, sync=True, most=total - done)
+            n = blk.states.shape[0]
+            xy = rotor.probe(blk.states, integ.station)
+            a = max(0, skip - done)
+            if a < n:
+                ext.add(xy[a:])
+                fit.add(xy[a:])
+            if writer:
+                writer.write([np.arange(done + 1, done + n + 1) / fs,
+                              *blk.states[:, :rotor.n_dof].T])
+            done += n
+            if progress:
+                progress(done / total)
+        path = writer.close() if writer else None
+    except BaseException:
+        if writer:
+            writer.abort()
+        raise
+    summary = ext.summary()
+    for j, axis in enumerate('xy'):
+        summary[f'harmonics_{axis}'] = {o: a for o, (a, _) in fit.result(j).items()}
+    summary['rotation_frequency'] = f_rot
+    summary['natural_frequencies'] = [float(f) for f in integ.info['natural_hz']]
+    summary['equilibrium'] = [float(u) for u in integ.rest[:rotor.n_dof]]
+    summary['support'] = [dict(side=side, bearing=model.bearing(side).name, **d)
+                          for side, d in integ.info['supports'].items()]
+    summary['divergences'] = integ.divergences
+    if integ.divergences:
+        summary['last_divergence'] = integ.last_divergence
+    summary['data'] = path
+    return summary
+
+
+def transient_for(values: dict, duration_s: float, transient_s: float | None) -> float:
+    """The transient to discard: default min(0.2 s, half the duration); validated so that at
+    least two revolutions (for 0.5X) remain."""
+    d = check_range('duration_s', duration_s, 1e-6, 3600.0, 's')
+    tr = min(0.2, 0.5 * d) if transient_s is None else transient_s
+    tr = check_range('transient_s', tr, 0.0, d, 's')
+    n = values['speed_rpm']
+    need = 2 * 60.0 / n if n > 0 else math.inf
+    if d - tr < need:
+        raise ValueError(f'duration_s={d:g} with transient_s={tr:g} leaves {d - tr:g} s to '
+                         f'analyse: at {n:g} rpm at least {need:g} s (two revolutions, for '
+                         '0.5X) are needed')
+    return tr
+
+
+TOPIC_NAMES = {t.key: t.absolute for t in TOPICS}
+
+__all__ = ['values_for', 'samples_for', 'record', 'steady', 'transient_for', 'StderrLog']

@@ -1,0 +1,297 @@
+"""The integrating half of the engine: blocks of samples, ramps, changes at block boundaries.
+
+Sample n (n = 1, 2, ...) is the state after n sample periods of simulated time, at t = n / fs.
+Every change takes effect at a block boundary:
+
+* speed ramps at ``spindle_acceleration_rpm_s`` with a continuous unbalance phase; the system
+  is retuned ahead of the speed every ``RETUNE_RPM`` and exactly (new equilibrium) once the
+  speed has landed;
+* the fits and the other stiffness inputs (:data:`RAMPED`) ramp too: the system is rebuilt in
+  steps no larger than :data:`RAMP_STEP`, at most one step per block, so the rings are never
+  pressed into a bore that has just shrunk under them (a jump from a 30 um to a 4 um clearance
+  would put them 26 um into it);
+* the unbalance acts at once (a force, no geometry).
+
+Retunes are built by a worker thread when paced (``sync=False``: the loop never waits) and in
+line when running as fast as possible (``sync=True``: deterministic, what the headless paths and
+``real_time_factor`` 0 use). A run that diverges anyway is reported, reset to the static
+equilibrium and goes on.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.params import RPM
+from . import settings as S
+from .worker import BuildRequest, Built, StiffnessWorker
+
+RETUNE_RPM = 50.0              # during a speed ramp, a new system every this many rpm
+# the most a ramped parameter changes per rebuild (edge units)
+RAMP_STEP = {'clearance_um': 0.25, 'interference_um': 2.0, 'preload_n': 250.0,
+             'temperature_scale': 0.02}
+RAMPED = tuple(RAMP_STEP)
+
+
+@dataclass
+class RawBlock:
+    """Integrated samples of one chunk, and what the measuring side needs to know of them."""
+
+    first: int                 # sample index of the first sample
+    states: np.ndarray         # (N, n_state) true state after each sample period
+    angles: np.ndarray         # (N,) shaft angle, rad, from the start of revolution ``rev0``
+    rev0: int                  # whole revolutions before this block's angle origin
+    omega0: float              # rad/s at the block start and end
+    omega1: float
+    steady: bool               # not ramping (speed nor fits)
+    epoch: int                 # changes whenever the dynamics changed (Poincare restart)
+    block: int                 # samples per published message (states holds whole blocks)
+    changes: dict = field(default_factory=dict)   # changes for the measuring side
+    diverged: str | None = None
+
+
+class Integrator:
+    """The rotor integrated chunk by chunk. :meth:`apply` is thread-safe; the rest runs on
+    one thread (the integrate thread, or the caller's when headless)."""
+
+    def __init__(self, values: dict, base_model, rotor, log, station: str | None = None):
+        v = self.values = dict(values)
+        self.rotor = rotor
+        self.log = log
+        self.fs = float(v['sample_rate_hz'])
+        self.station = rotor.station(station)
+        self._changes = queue.Queue()
+        self.lock = threading.Lock()            # guards what snapshot() reads
+        self.worker = StiffnessWorker(rotor, base_model, 1.0 / self.fs)
+        self.base_model = base_model
+        self.model = S.model_for(base_model, v)
+        self.applied = {k: v[k] for k in RAMPED}     # what the current system was built with
+        self.omega = self.omega_target = v['speed_rpm'] * RPM
+        self.accel = v['spindle_acceleration_rpm_s'] * RPM
+        first = self.worker.build(BuildRequest(0, dict(v), self.omega, True, None))
+        if first.error:
+            raise ValueError(first.error)
+        self.info = {}
+        self._swap(first)
+        self.y = rotor.start_state(first.system, v['start'], first.rest)
+        # the vibrometer's zero: the probe's position with the rotor at rest
+        self.reference = rotor.probe(first.rest[None, :], self.station)[0].copy()
+        self.phase = 0.0
+        self.rev = 0
+        self.next_index = 1
+        self.block = int(round(self.fs / v['publish_rate_hz']))
+        self.epoch = 0
+        self.divergences = 0
+        self.last_divergence = ''
+        self.build_error = ''
+        self._requested_speed = self._full_speed = self.omega
+        self._ramp_blocked_until = 0
+        self._failed = None
+
+    # -- thread-safe ---------------------------------------------------------------------
+    def apply(self, changes: dict) -> None:
+        """Queue validated parameter changes; applied at the next block boundary."""
+        self._changes.put(dict(changes))
+
+    def perturb(self, state) -> None:
+        """Testing hook: replace the state at the next block boundary (e.g. NaN)."""
+        self._changes.put({'_state': np.array(state, dtype=float)})
+
+    @property
+    def speed_rpm(self) -> float:
+        return self.omega / RPM
+
+    @property
+    def ramping(self) -> bool:
+        return self.omega != self.omega_target or self.applied != self._targets()
+
+    # -- the integrate thread --------------------------------------------------------------
+    def _targets(self) -> dict:
+        return {k: self.values[k] for k in RAMPED}
+
+    def _swap(self, built: Built) -> None:
+        """Use a finished build at this block boundary (the latest unbalance wins)."""
+        self.system = self.rotor.with_unbalance(built.system, self.model.unbalance)
+        self.substeps = built.substeps
+        self.rest = built.rest
+        self.applied = {k: built.request.values[k] for k in RAMPED}
+        with self.lock:
+            self.info = dict(natural_hz=built.natural_hz, supports=built.supports,
+                             substeps=built.substeps, system_rpm=built.request.speed / RPM,
+                             build_s=built.seconds)
+
+    def _take_changes(self) -> dict:
+        """Apply queued changes to the targets; return those for the measuring side."""
+        fwd = {}
+        while True:
+            try:
+                ch = self._changes.get_nowait()
+            except queue.Empty:
+                return fwd
+            groups = set()
+            for k, val in ch.items():
+                if k == '_state':
+                    self.y[:] = val
+                    continue
+                self.values[k] = val
+                group = S.SPEC[k].group
+                groups.add(group)
+                if group in ('vibrometer', 'spectrum', 'pacing', 'diagnostics'):
+                    fwd[k] = val
+            v = self.values
+            if 'speed' in groups:
+                self.omega_target = v['speed_rpm'] * RPM
+                self.accel = v['spindle_acceleration_rpm_s'] * RPM
+            if groups & {'dynamics', 'unbalance'}:
+                self.model = S.model_for(self.base_model, v)
+                self.epoch += 1
+            if 'unbalance' in groups:
+                self.system = self.rotor.with_unbalance(self.system, self.model.unbalance)
+            if 'block' in groups:
+                self.block = int(round(self.fs / v['publish_rate_hz']))
+
+    def _next_values(self) -> dict:
+        """The ramped parameters one step from the applied ones toward the targets."""
+        target = self._targets()
+        steps = max(math.ceil(abs(target[k] - self.applied[k]) / RAMP_STEP[k] - 1e-9)
+                    for k in RAMPED)
+        if steps <= 1:
+            return target
+        return {k: self.applied[k] + (target[k] - self.applied[k]) / steps for k in RAMPED}
+
+    def _handle(self, built: Built | None) -> None:
+        if built is None:
+            return
+        if built.error:
+            with self.lock:
+                self.build_error = built.error
+            self.log.error(f'stiffness retune failed, keeping the previous system: '
+                           f'{built.error}')
+            # not again for the same targets: a new change (or a later speed) retries
+            self._failed = (self._targets(), self.omega_target)
+            return
+        self._swap(built)
+        with self.lock:
+            self.build_error = ''
+        self.epoch += 1
+
+    def _request(self, samples: int) -> BuildRequest | None:
+        """What to build next, if anything (during a speed ramp: for the speed at the end of
+        the next ``samples``)."""
+        if self._failed == (self._targets(), self.omega_target):
+            return None
+        fits = self.applied != self._targets() and self.next_index >= self._ramp_blocked_until
+        values = dict(self.values, **(self._next_values() if fits else self.applied))
+        if fits:
+            self._ramp_blocked_until = self.next_index + self.block   # one step per block
+        if self.omega != self.omega_target:
+            ahead = self.omega + math.copysign(self.accel, self.omega_target - self.omega) * (
+                samples / self.fs)
+            lo, hi = sorted((self.omega, self.omega_target))
+            ahead = min(max(ahead, lo), hi)
+            if fits or abs(ahead - self._requested_speed) >= RETUNE_RPM * RPM:
+                self._requested_speed = ahead
+                return BuildRequest(self.epoch, values, ahead, False, self.rest)
+            return None
+        if fits or self._full_speed != self.omega:
+            self._requested_speed = self._full_speed = self.omega
+            return BuildRequest(self.epoch, values, self.omega, True, self.rest)
+        return None
+
+    def _retune(self, samples: int, sync: bool) -> None:
+        if sync:
+            if not self.worker.idle:
+                self._handle(self.worker.wait())
+            self._handle(self.worker.take())
+            req = self._request(samples)
+            if req is not None:
+                self._handle(self.worker.build(req))
+            return
+        self._handle(self.worker.take())
+        if self.worker.idle:
+            req = self._request(samples)
+            if req is not None:
+                self.worker.submit(req)
+
+    def chunk(self, blocks: int, sync: bool, most: int | None = None) -> RawBlock:
+        """Take changes, retune, integrate ``blocks`` blocks (at most ``most`` samples: a run's
+        last chunk); the chunk's raw samples."""
+        fwd = self._take_changes()
+        n = blocks * self.block if most is None else min(blocks * self.block, most)
+        self._retune(n, sync)
+        steady = not self.ramping
+        blk = self._integrate(n, steady)
+        blk.changes = fwd
+        return blk
+
+    def _integrate(self, n: int, steady: bool) -> RawBlock:
+        states = np.empty((n, self.rotor.n_state))
+        angles = np.empty(n)
+        omega0 = self.omega
+        rev0 = self.rev
+        diverged = None
+        done = 0
+        while done < n:
+            k = n - done
+            alpha, landing = 0.0, False
+            if self.omega != self.omega_target:
+                dw = self.omega_target - self.omega
+                k_ramp = max(1, int(round(abs(dw) / self.accel * self.fs)))
+                if k_ramp <= k:             # the ramp ends in this block: land exactly
+                    k, alpha, landing = k_ramp, dw / (k_ramp / self.fs), True
+                else:
+                    alpha = math.copysign(self.accel, dw)
+            msg = self._segment(states[done:done + k], angles[done:done + k], alpha,
+                                self.next_index + done)
+            diverged = diverged or msg
+            T = k / self.fs
+            self.phase += self.omega * T + 0.5 * alpha * T * T
+            self.omega = self.omega_target if landing else self.omega + alpha * T
+            done += k
+        turns = math.floor(self.phase / (2 * math.pi))
+        self.phase -= turns * 2 * math.pi
+        self.rev += turns
+        self.next_index += n
+        return RawBlock(self.next_index - n, states, angles, rev0, omega0, self.omega, steady,
+                        self.epoch, self.block, diverged=diverged)
+
+    def _segment(self, out, angles, alpha: float, first: int) -> str | None:
+        """Integrate len(out) samples (the first is sample ``first``) from the current state;
+        on divergence reset to the static equilibrium and carry on (once per segment; then
+        hold the equilibrium)."""
+        n = out.shape[0]
+        sub = self.substeps
+        dt = 1.0 / (self.fs * sub)
+        t = np.arange(1, n + 1) / self.fs
+        angles[:] = self.phase + self.omega * t + 0.5 * alpha * t * t
+        rotor = self.rotor
+        status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega, alpha,
+                                        self.system, out, sub)
+        if status == 0:
+            return None
+        good = rotor.good_rows(steps, sub)
+        err = rotor.diverged(status, (first - 1 + good) / self.fs, self.y)
+        with self.lock:
+            self.divergences += 1
+            self.last_divergence = str(err)
+        self.log.error(f'{err}; reset to the static equilibrium, simulation goes on')
+        self.y[:] = self.rest
+        self.epoch += 1
+        rest = out[good:]
+        if rest.shape[0]:
+            t0 = good / self.fs
+            ph = self.phase + self.omega * t0 + 0.5 * alpha * t0 * t0
+            status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
+                                        self.omega + alpha * t0, alpha, self.system, rest, sub)
+            if status != 0:
+                self.y[:] = self.rest
+                rest[:] = self.y
+        return str(err)
+
+
+__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM']

@@ -1,0 +1,120 @@
+"""The engine's messages, built once as exact CDR bytes for every sink.
+
+rclpy publishes ``bytes`` as an already serialized message, and MCAP stores the same bytes, so
+one builder per topic serves the node, its recordings and the headless recorder alike (the
+encoding itself is :mod:`spindle_sim.io.cdr`). Conventions (also in README):
+
+* displacement (``sensor_msgs/PointCloud2``): height 1, width N (one point per sample), fields
+  ``x``, ``y`` (FLOAT64, m, REP 103 axes of the probe's frame: x horizontal, y up, z along the
+  shaft) and ``t`` (FLOAT64, s since ``header.stamp``); ``header.stamp`` is the simulated time
+  of the block's first sample; little-endian, dense, point_step 24.
+* spectrum (``std_msgs/Float64MultiArray``): amplitudes in um, two rows (x then y);
+  ``layout.dim[0]`` is ``axis_xy`` (size 2), ``layout.dim[1]`` is ``bin_hz=<df>`` (size K):
+  bin k is at k df Hz.
+* diagnostics: one ``DiagnosticStatus``; values are strings, a number that is not available
+  (NaN) reads ``n/a``.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from fractions import Fraction
+
+import numpy as np
+
+from ..io import cdr
+
+SPECTRUM_LABEL = 'bin_hz='
+OK, WARN, ERROR, STALE = 0, 1, 2, 3      # DiagnosticStatus levels
+_STAMP = struct.Struct('<iI')
+
+
+class SampleClock:
+    """Simulated time of sample n (n = 1, 2, ...: the state after n sample periods), exact ns.
+
+    Integer arithmetic on the sample index, so stamps never drift over long runs.
+    """
+
+    def __init__(self, sample_rate: float):
+        self.sample_rate = float(sample_rate)
+        self._ns = Fraction(10 ** 9) / Fraction(self.sample_rate)
+        self._step = self._ns.numerator if self._ns.denominator == 1 else None
+
+    def ns(self, n: int) -> int:
+        """Nanoseconds of simulated time at sample index ``n`` (rounded to the nearest ns)."""
+        if self._step is not None:
+            return int(n) * self._step
+        v = int(n) * self._ns
+        return (2 * v.numerator + v.denominator) // (2 * v.denominator)
+
+
+class CloudPacker:
+    """Exact CDR of a displacement block: a template per block size, stamp and samples
+    written in place (the fields, steps and t column never change)."""
+
+    def __init__(self, frame_id: str, sample_rate: float):
+        self.frame_id = frame_id
+        self.sample_rate = float(sample_rate)
+        self._size = -1
+
+    def _template(self, n: int) -> None:
+        msg = cdr.displacement_cloud(0, np.zeros(n), np.zeros(n), frame_id=self.frame_id,
+                                     sample_rate=self.sample_rate)
+        self._bytes = bytearray(cdr.encode('sensor_msgs/msg/PointCloud2', msg))
+        self._data = len(self._bytes) - 1 - 24 * n          # the data, then is_dense
+        self._block = np.empty((n, 3), dtype='<f8')
+        self._block[:, 2] = np.arange(n, dtype=np.float64) / self.sample_rate
+        self._size = n
+
+    def pack(self, stamp_ns: int, xy: np.ndarray) -> bytes:
+        """``xy`` (2, N) m; sample i at stamp + i / sample_rate."""
+        n = xy.shape[1]
+        if n != self._size:
+            self._template(n)
+        self._block[:, 0] = xy[0]
+        self._block[:, 1] = xy[1]
+        buf = self._bytes
+        _STAMP.pack_into(buf, 4, *divmod(int(stamp_ns), 10 ** 9))
+        buf[self._data:self._data + 24 * n] = self._block.tobytes()
+        return bytes(buf)
+
+
+def clock(ns: int) -> bytes:
+    return cdr.encode('rosgraph_msgs/msg/Clock', cdr.Clock(cdr.Time.from_ns(int(ns))))
+
+
+def spectrum(amp_um: np.ndarray, df: float) -> bytes:
+    """(2, K) amplitudes in um (rows x, y) with the bin spacing ``df`` Hz in the layout."""
+    amp = np.ascontiguousarray(amp_um, dtype=np.float64)
+    k = amp.shape[1]
+    layout = cdr.MultiArrayLayout(dim=[
+        cdr.MultiArrayDimension('axis_xy', 2, 2 * k),
+        cdr.MultiArrayDimension(f'{SPECTRUM_LABEL}{float(df)!r}', k, k)], data_offset=0)
+    return cdr.encode('std_msgs/msg/Float64MultiArray',
+                      cdr.Float64MultiArray(layout=layout, data=amp.ravel()))
+
+
+def fmt(v) -> str:
+    """A diagnostic value as text: numbers with 6 significant digits, NaN as 'n/a'."""
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    if isinstance(v, (float, np.floating)):
+        return 'n/a' if not math.isfinite(v) else f'{float(v):.6g}'
+    if v is None:
+        return 'n/a'
+    return str(v)
+
+
+def diagnostics(stamp_ns: int, name: str, hardware_id: str, level: int, message: str,
+                values) -> bytes:
+    """One DiagnosticStatus with ``values`` ((key, value) pairs, formatted by :func:`fmt`)."""
+    status = cdr.DiagnosticStatus(level=int(level), name=name, message=message,
+                                  hardware_id=hardware_id,
+                                  values=[cdr.KeyValue(str(k), fmt(v)) for k, v in values])
+    return cdr.encode('diagnostic_msgs/msg/DiagnosticArray', cdr.DiagnosticArray(
+        header=cdr.Header(cdr.Time.from_ns(int(stamp_ns)), ''), status=[status]))
+
+
+__all__ = ['SampleClock', 'CloudPacker', 'clock', 'spectrum', 'diagnostics', 'fmt',
+           'SPECTRUM_LABEL', 'OK', 'WARN', 'ERROR', 'STALE']

@@ -1,0 +1,236 @@
+"""The simulation's settings: one table of parameter specs, defaults, validation, SI settings.
+
+No rclpy here: the ROS node turns each :class:`Spec` into a declared parameter with its
+descriptor (:mod:`spindle_sim.ros.params`), and the headless paths (``spindle-sim simulate``,
+``--out``) fill the same values from their flags and call the same :func:`validate`, so a bad
+value gets the same message on every path.
+
+Ranges of the five model inputs come from :data:`spindle_sim.core.params.INPUT_RANGES` and are
+checked by the core's own validators (:func:`~spindle_sim.core.params.validate_inputs`,
+:func:`~spindle_sim.core.params.with_inputs`, :func:`~spindle_sim.core.params.check_range`), so a
+rejected value gets the same message from the node as from the ``spindle-sim`` CLI: parameter
+name, value, allowed range and unit. Every other range is checked through ``check_range`` too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ..core.analysis import WINDOWS
+from ..core.params import (INPUT_RANGES, RPM, UM, SpindleModel, check_range, validate_inputs,
+                           with_inputs)
+from ..core.vibrometer import VibrometerConfig
+from ..interface import FRAME_ID, RECORDABLE
+
+DOUBLE, INTEGER, BOOL, STRING = 'double', 'integer', 'bool', 'string'
+_VIB = VibrometerConfig()
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: name, default (its Python type is the ROS type), unit and range."""
+
+    name: str
+    default: object
+    unit: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple = ()
+    read_only: bool = False
+    # what a change touches: 'dynamics' (retune), 'unbalance', 'speed', 'vibrometer',
+    # 'spectrum', 'pacing', 'block', 'diagnostics', or 'startup' (read-only)
+    group: str = 'diagnostics'
+
+    @property
+    def kind(self) -> str:
+        return {float: DOUBLE, int: INTEGER, bool: BOOL, str: STRING}[type(self.default)]
+
+
+def _core(name: str, default: float, group: str, extra: str = '') -> Spec:
+    lo, hi, unit, what = INPUT_RANGES[name]
+    return Spec(name, float(default), unit, what + extra, lo, hi, group=group)
+
+
+# The embedded defaults (config/spindle_sim.yaml repeats them; a test keeps the two equal).
+SPECS = (
+    _core('speed_rpm', 6000.0, 'speed',
+          '; a change ramps at spindle_acceleration_rpm_s with continuous unbalance phase'),
+    _core('clearance_um', 4.0, 'dynamics', ' (outer ring in its pedestal bore, radial)'),
+    _core('interference_um', 2.0, 'dynamics', ' (inner ring on the shaft)'),
+    _core('unbalance_gmm', 20.0, 'unbalance', ' (config/spindle_model.yaml: 20 g mm)'),
+    _core('preload_n', 450.0, 'dynamics', ' (config/spindle_model.yaml: 450 N)'),
+    Spec('temperature_scale', 1.0, '1',
+         'factor on all temperature rises of config/spindle_model.yaml (given at its reference '
+         'speed, scaled with speed); 0 = isothermal', 0.0, 3.0, group='dynamics'),
+    Spec('spindle_acceleration_rpm_s', 2000.0, 'rpm/s',
+         'speed ramp rate for speed_rpm changes', 1.0, 100000.0, group='speed'),
+    Spec('start', 'equilibrium', '',
+         "initial state: 'equilibrium' (static rest under gravity) or 'centre' (every mass at "
+         'its bore centre: falls and bounces first)', choices=('equilibrium', 'centre'),
+         read_only=True, group='startup'),
+    Spec('sample_rate_hz', 100000.0, 'Hz',
+         'vibrometer sampling rate = rate of published samples; the RK4 step is 1/sample_rate '
+         'or an integer fraction of it', 1000.0, 1000000.0, read_only=True, group='startup'),
+    Spec('publish_rate_hz', 100.0, 'Hz',
+         'blocks per simulated second on vibrometer/displacement (sample_rate_hz / '
+         'publish_rate_hz samples each, a whole number)', 10.0, 1000.0, group='block'),
+    Spec('decimated_rate_hz', 1000.0, 'Hz',
+         'rate of vibrometer/displacement_decimated (sample_rate_hz / decimated_rate_hz a '
+         'whole number); flat to 0.4x this rate, 80 dB anti-aliasing', 10.0, 100000.0,
+         read_only=True, group='startup'),
+    Spec('real_time_factor', 1.0, '1',
+         'simulated seconds per wall-clock second; 0 = as fast as possible', 0.0, 100.0,
+         group='pacing'),
+    Spec('spectrum_window', 'hann', '', 'window of vibrometer/spectrum',
+         choices=WINDOWS, group='spectrum'),
+    Spec('spectrum_size', 16384, 'samples',
+         'samples per spectrum (bin spacing sample_rate_hz / spectrum_size)', 64, 262144,
+         group='spectrum'),
+    Spec('spectrum_rate_hz', 2.0, 'Hz', 'spectra per simulated second', 0.01, 50.0,
+         group='spectrum'),
+    Spec('amplitude_limit_um', 10.0, 'um',
+         '/diagnostics WARN above this 0-peak amplitude (half peak-to-peak, measured)', 0.0,
+         1000.0),
+    Spec('critical_speed_margin', 0.05, '1',
+         '/diagnostics WARN when 1X is within this fraction of a linearised natural frequency',
+         0.0, 0.5),
+    Spec('record_path', '', '',
+         'MCAP file, or folder for a time-stamped file, to record the published topics to '
+         '(rosbag2 format); empty = not recording; a change finalizes the current file and '
+         'opens the new one', group='recording'),
+    Spec('record_topics', '', '',
+         'comma-separated topics to record (e.g. vibrometer/displacement,/clock); empty = all',
+         group='recording'),
+    Spec('record_compression', 'none', '', 'chunk compression of recordings',
+         choices=('none', 'zstd', 'lz4'), group='recording'),
+    Spec('frame_id', FRAME_ID, '', 'frame of all vibrometer messages',
+         read_only=True, group='startup'),
+    Spec('vibrometer.runout_um', round(_VIB.runout / UM, 9), 'um',
+         '1X amplitude of the eccentricity of the measured track (rotating vector)', 0.0, 100.0,
+         group='vibrometer'),
+    Spec('vibrometer.speckle_um', round(_VIB.speckle / UM, 9), 'um',
+         '1X amplitude of speckle pseudo-vibration; order h has speckle_um / h', 0.0, 10.0,
+         group='vibrometer'),
+    Spec('vibrometer.speckle_harmonics', _VIB.harmonics, '1',
+         'speckle orders 1 .. n', 1, 100, group='vibrometer'),
+    Spec('vibrometer.noise_floor_pm_rthz', round(_VIB.noise_density * 1e12, 9), 'pm/sqrt(Hz)',
+         'white displacement noise, one-sided amplitude spectral density', 0.0, 1.0e6,
+         group='vibrometer'),
+    Spec('vibrometer.bandwidth_hz', _VIB.bandwidth, 'Hz',
+         'decoder / recorder low-pass, -3 dB (Butterworth); below 0.45 sample_rate_hz', 10.0,
+         450000.0, group='vibrometer'),
+    Spec('vibrometer.filter_order', _VIB.filter_order, '1', 'Butterworth order of the low-pass',
+         1, 8, group='vibrometer'),
+    Spec('vibrometer.resolution_nm', round(_VIB.resolution * 1e9, 9), 'nm',
+         'quantization step (fringe interpolation)', 0.0, 1000.0, group='vibrometer'),
+    Spec('vibrometer.range_um', round(_VIB.range / UM, 9), 'um', 'output clipped to +-range', 0.01,
+         10000.0, group='vibrometer'),
+    Spec('vibrometer.seed', _VIB.seed, '1', 'seed of runout / speckle phases and noise', 0,
+         2 ** 31 - 1, group='vibrometer'),
+) + tuple(
+    Spec(f'vibrometer.{part}_enabled', True, '', f'switch for the {part} of the vibrometer model',
+         group='vibrometer')
+    for part in ('runout', 'speckle', 'noise', 'lowpass', 'quantization', 'clipping'))
+
+SPEC = {s.name: s for s in SPECS}
+
+
+def defaults() -> dict:
+    return {s.name: s.default for s in SPECS}
+
+
+def _whole(name: str, ratio: float, what: str) -> None:
+    if not (ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9 * ratio):
+        raise ValueError(f'{name}: {what} = {ratio:g} must be a whole number >= 1')
+
+
+def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | None = None):
+    """Raise ValueError (name, value, allowed range) for the first bad value in ``changed``.
+
+    ``values`` holds every parameter as it would be after the change. Cross-checks: the fits at
+    the target and current speed (the clearance must stay open under thermal growth), whole
+    numbers of samples per block and per decimated sample, the low-pass below Nyquist.
+    """
+    changed = list(changed)
+    for name in changed:
+        spec = SPEC.get(name)
+        if spec is None:
+            raise ValueError(f'{name}: not a parameter of spindle_sim')
+        v = values[name]
+        if spec.choices and v not in spec.choices:
+            raise ValueError(f'{name}={v!r}: allowed {", ".join(spec.choices)}')
+        if spec.low is not None:
+            if name in INPUT_RANGES:
+                check_range(name, v)
+            else:
+                check_range(name, v, spec.low, spec.high, spec.unit)
+    if 'record_topics' in changed:
+        record_topics(values['record_topics'])
+    # the core's validators, as the CLI calls them
+    op = validate_inputs(values['speed_rpm'], values['clearance_um'], values['interference_um'])
+    m = model_for(model, values)
+    touched = set(changed) & {'speed_rpm', 'clearance_um', 'temperature_scale', 'preload_n'}
+    if touched or speed_now_rpm is None:
+        from ..core.stiffness import check_clearance_domain
+        speeds = {op.speed} | ({speed_now_rpm * RPM} if speed_now_rpm is not None else set())
+        for w in speeds:
+            check_clearance_domain(m, replace(op, speed=w))
+    fs = values['sample_rate_hz']
+    _whole('publish_rate_hz', fs / values['publish_rate_hz'],
+           'sample_rate_hz / publish_rate_hz (samples per block)')
+    _whole('decimated_rate_hz', fs / values['decimated_rate_hz'],
+           'sample_rate_hz / decimated_rate_hz (decimation factor)')
+    check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0, 0.45 * fs,
+                'Hz (0.45 sample_rate_hz)')
+    vibrometer_config(values).validate()
+    return op
+
+
+
+
+def record_topics(text: str) -> tuple:
+    """The topics of ``record_topics`` (relative names), all of them for an empty string."""
+    names = tuple(t.strip().lstrip('/') for t in str(text).split(',') if t.strip())
+    bad = [n for n in names if n not in RECORDABLE]
+    if bad:
+        raise ValueError(f'record_topics={text!r}: {", ".join(bad)} not published; allowed '
+                         f'{", ".join(RECORDABLE)}')
+    return names or RECORDABLE
+
+
+def model_for(model: SpindleModel, values: dict) -> SpindleModel:
+    """``model`` with the node's unbalance, preload and temperature scale (validated)."""
+    m = with_inputs(model, unbalance_gmm=values['unbalance_gmm'], preload_n=values['preload_n'])
+    s = check_range('temperature_scale', values['temperature_scale'], 0.0, 3.0, '')
+    t = model.temperatures
+    return replace(m, temperatures=replace(
+        t, pedestal=t.pedestal * s, outer_ring=t.outer_ring * s, inner_ring=t.inner_ring * s,
+        ball=t.ball * s, shaft=t.shaft * s))
+
+
+def vibrometer_config(values: dict) -> VibrometerConfig:
+    """The vibrometer settings of ``values`` in SI."""
+    v = values
+    return VibrometerConfig(
+        sample_rate=float(v['sample_rate_hz']), runout=v['vibrometer.runout_um'] * UM,
+        speckle=v['vibrometer.speckle_um'] * UM, harmonics=int(v['vibrometer.speckle_harmonics']),
+        noise_density=v['vibrometer.noise_floor_pm_rthz'] * 1e-12,
+        bandwidth=float(v['vibrometer.bandwidth_hz']),
+        filter_order=int(v['vibrometer.filter_order']),
+        resolution=v['vibrometer.resolution_nm'] * 1e-9, range=v['vibrometer.range_um'] * UM,
+        seed=int(v['vibrometer.seed']),
+        enable_runout=bool(v['vibrometer.runout_enabled']),
+        enable_speckle=bool(v['vibrometer.speckle_enabled']),
+        enable_noise=bool(v['vibrometer.noise_enabled']),
+        enable_lowpass=bool(v['vibrometer.lowpass_enabled']),
+        enable_quantization=bool(v['vibrometer.quantization_enabled']),
+        enable_clipping=bool(v['vibrometer.clipping_enabled']))
+
+
+IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
+                    for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
+                              'clipping')}
+
+__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'record_topics', 'RECORDABLE', 'model_for',
+           'vibrometer_config', 'IDEAL_VIBROMETER']

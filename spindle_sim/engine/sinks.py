@@ -1,0 +1,156 @@
+"""Where the engine's messages go. A sink has ``write(key, data, log_ns)`` and ``ok()``.
+
+``key`` names a topic of :data:`spindle_sim.interface.TOPICS`, ``data`` is the message's exact
+CDR, ``log_ns`` its simulated publish time. The ROS node's sink publishes the bytes
+(:mod:`spindle_sim.ros.node`); here are the file sinks:
+
+* :class:`McapSink` writes a rosbag2-style MCAP with the node's topics, types and offered QoS
+  (what ``spindle-sim simulate --out`` and the node's recordings are);
+* :class:`BackgroundSink` hands another sink's writes to a thread through a bounded queue, so
+  a slow or full disk never stalls the caller: what does not fit is counted as dropped, and a
+  write error stops that sink (kept in :attr:`BackgroundSink.error`), never the simulation.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+from pathlib import Path
+
+from ..interface import TOPIC, TOPICS
+from ..io.mcap_writer import BagWriter, QosProfile
+
+QUEUE_MAX = 4096            # messages waiting for the writer at most (~1-4 s of data)
+
+
+def resolve_path(path: str) -> str:
+    """A directory (existing, or ending in '/', or without a suffix) gets a time-stamped file
+    name inside it; an existing file is never overwritten (a suffix _1, _2, ... is added)."""
+    p = Path(os.path.expanduser(path))
+    if path.endswith(os.sep) or p.is_dir() or not p.suffix:
+        p.mkdir(parents=True, exist_ok=True)
+        now = time.time()
+        p = p / (time.strftime('spindle_sim_%Y%m%d-%H%M%S', time.localtime(now))
+                 + f'.{int(now * 1000) % 1000:03d}.mcap')
+    base, k = p, 0
+    while p.exists():
+        k += 1
+        p = base.with_name(f'{base.stem}_{k}{base.suffix}')
+    return str(p)
+
+
+class McapSink:
+    """The topics ``keys`` (default: all) written to ``path``; names as given in ``names``
+    ({key: resolved ROS name}), else the table's absolute names."""
+
+    def __init__(self, path: str, keys=None, compression: str = 'none', names=None,
+                 overwrite: bool = True):
+        keys = tuple(keys) if keys else tuple(t.key for t in TOPICS)
+        self.names = {k: (names or {}).get(k, TOPIC[k].absolute) for k in keys}
+        self.path = str(path)
+        self.counts = dict.fromkeys(keys, 0)
+        self._bag = BagWriter(self.path, compression=compression, overwrite=overwrite)
+        try:
+            for k in keys:
+                q = TOPIC[k].qos
+                self._bag.add_topic(self.names[k], TOPIC[k].type, QosProfile(
+                    depth=q.depth, reliability=q.reliability, durability=q.durability))
+        except BaseException:
+            self._bag.close()
+            raise
+
+    def write(self, key: str, data: bytes, log_ns: int) -> None:
+        name = self.names.get(key)
+        if name is not None:
+            self._bag.write(name, data, log_ns, log_ns)
+            self.counts[key] += 1
+
+    def ok(self) -> bool:
+        return self._bag.error is None and not self._bag.closed
+
+    @property
+    def written(self) -> int:
+        return self._bag.message_count
+
+    def close(self) -> None:
+        self._bag.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class BackgroundSink:
+    """``inner``'s writes in a background thread; :meth:`close` writes what is queued and
+    closes ``inner`` (from that thread: the writer finalizes its own file)."""
+
+    def __init__(self, inner, log=None):
+        self.inner = inner
+        self.log = log
+        self.error = ''
+        self.dropped = 0
+        self.written = 0
+        self._queue = queue.Queue(maxsize=QUEUE_MAX)
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name='spindle_sim.record',
+                                        daemon=True)
+        self._thread.start()
+
+    @property
+    def path(self) -> str:
+        return self.inner.path
+
+    def write(self, key: str, data: bytes, log_ns: int) -> None:
+        if self._closed or self.error:
+            return
+        try:
+            self._queue.put_nowait((key, data, int(log_ns)))
+        except queue.Full:
+            self.dropped += 1
+
+    def ok(self) -> bool:
+        return not self.error and self._thread.is_alive()
+
+    def _run(self) -> None:
+        try:
+            while True:
+                item = self._queue.get()
+                if item is None:
+                    break
+                try:
+                    self.inner.write(*item)
+                    self.written += 1
+                except Exception as exc:              # noqa: BLE001 - report, keep simulating
+                    self.error = f'recording to {self.path} stopped: {exc}'
+                    if self.log:
+                        self.log.error(self.error)
+                    break
+        finally:
+            try:                                      # empty the queue: nothing blocks on it
+                while True:
+                    self._queue.get_nowait()
+            except queue.Empty:
+                pass
+            try:
+                self.inner.close()
+            except Exception as exc:                  # noqa: BLE001 - report once
+                if not self.error:
+                    self.error = f'recording to {self.path}: closing failed: {exc}'
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Write what is queued, then finalize. Idempotent; if the disk is still busy after
+        ``timeout`` the file is finalized in the background."""
+        self._closed = True
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join(timeout)
+            if self._thread.is_alive() and self.log:
+                self.log.warning(f'recording to {self.path}: still writing after {timeout:g} s; '
+                                 'it is finalized in the background')
+
+
+__all__ = ['McapSink', 'BackgroundSink', 'resolve_path']
