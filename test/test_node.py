@@ -476,8 +476,9 @@ def test_colcon_build_and_run(ctx, tmp_path):
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     exe = tmp_path / 'install' / 'spindle_sim' / 'lib' / 'spindle_sim' / 'spindle_node'
     assert exe.exists()
-    assert (tmp_path / 'install' / 'spindle_sim' / 'share' / 'spindle_sim' / 'config' /
-            'spindle_sim.yaml').exists()
+    share = tmp_path / 'install' / 'spindle_sim' / 'share' / 'spindle_sim'
+    assert (share / 'config' / 'spindle_sim.yaml').exists()
+    assert (share / 'launch' / 'spindle_sim.launch.py').exists()
     script = (f'export AMENT_PREFIX_PATH={venv}; . {tmp_path}/install/setup.bash; '
               f'exec {exe} --ros-args -p real_time_factor:=1.0')
     proc = subprocess.Popen(['bash', '-c', script], cwd=tmp_path, env=env,
