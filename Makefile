@@ -12,11 +12,13 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 setup: $(VENV)/.installed
 
+# The warmup fills numba's cache (up to ~30 s, once), so that the first start is quick.
 $(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	$(PY) -m spindle_sim.warmup
 	touch $@
 
 # make run records every published topic to out/recordings/ (about 2.4 MB per simulated second);
@@ -26,7 +28,7 @@ run: setup
 	$(VENV)/bin/spindle_node --status --ros-args -p record_path:=$(or $(RECORD),"''")
 
 lint: setup
-	$(VENV)/bin/ruff check spindle_sim test bench setup.py
+	$(VENV)/bin/ruff check spindle_sim test bench launch setup.py
 
 test: lint
 	$(PY) -m pytest -q test
