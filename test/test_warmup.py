@@ -122,3 +122,16 @@ def test_warmup_main_logs_before_and_after(tmp_path):
     assert 'compiling the integrator' in lines[0] and 'first start only' in lines[0]
     assert lines[-1].startswith('spindle_sim.warmup: ready in ')
     assert float(lines[-1].split('ready in ')[1].split(' s')[0]) >= 0.0
+
+
+def test_make_setup_warms_after_the_editable_install():
+    lines = (ROOT / 'Makefile').read_text().splitlines()
+    start = next(i for i, s in enumerate(lines) if s.startswith('$(VENV)/.installed:'))
+    recipe = []
+    for s in lines[start + 1:]:
+        if not s.startswith('\t'):
+            break
+        recipe.append(s.strip())
+    install = next(i for i, s in enumerate(recipe) if 'pip install' in s and ' -e .' in s)
+    warm = next(i for i, s in enumerate(recipe) if s == '$(PY) -m spindle_sim.warmup')
+    assert install < warm < len(recipe) - 1 and recipe[-1] == 'touch $@'
