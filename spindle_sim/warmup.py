@@ -8,11 +8,10 @@ node's first start reaches its first block in seconds:
 
 * the core: ``build_system`` (support tables), ``static_equilibrium`` and the linearisation,
   ``simulate`` (the RK4 block of the CLI's ``simulate``, ``spectrum``, ``orbit``);
-* the headless recorder (``spindle-sim simulate --out``);
+* the engine (:mod:`spindle_sim.engine`), which the node, ``spindle-sim simulate`` and
+  ``simulate --out`` all run: a recording, an analysis and a speed ramp with retunes;
 * the sweeps (``analysis.sweep``/``dynamics.run_cases``: ``bifurcation``, ``fitmap``,
   ``poincare``) and the fit-design 1X tails;
-* the node's integrator (its GIL-releasing RK4 block, stiffness worker), only where rclpy is
-  installed (without it there is no node to warm).
 
 The vibrometer model (``core/vibrometer.py``) is numpy/scipy, nothing to compile. The same
 kernel with other argument types would compile again, so every call here goes through the
@@ -41,10 +40,19 @@ def warm_core(model, op) -> None:
     dyn.simulate(system, 0.002)                       # rk4_block
 
 
-def warm_headless(model, op) -> None:
-    from .headless import HeadlessSettings, record
+def warm_engine(model) -> None:
+    """The engine as the node, ``simulate`` and ``simulate --out`` run it (one code path for
+    all three: a recording, an analysis, and a speed ramp with its retunes)."""
+    from .engine import headless as H
+    values = H.values_for(model, speed_rpm=10000.0, clearance_um=4.0, interference_um=10.0)
     with tempfile.TemporaryDirectory(prefix='spindle_sim_warmup_') as d:
-        record(model, op, str(Path(d) / 'warmup.mcap'), HeadlessSettings(duration=0.01))
+        H.record(model, values, str(Path(d) / 'warmup.mcap'), 0.01)
+    H.steady(model, values, 0.02, 0.0)
+    from .engine.integrator import Integrator
+    integ = Integrator(values, model, H.rotor_model(), H.StderrLog(False))
+    integ.apply({'speed_rpm': 12000.0, 'spindle_acceleration_rpm_s': 100000.0})
+    for _ in range(3):
+        integ.chunk(2, sync=True)
 
 
 def warm_sweeps(model) -> None:
@@ -55,25 +63,6 @@ def warm_sweeps(model) -> None:
                    Settings(n_rev=22, n_skip=2, tail_revs=1, samples_per_rev=16))
 
 
-def warm_node(model) -> bool:
-    """The node's integrator as the node runs it; False if the node cannot be imported."""
-    try:
-        from .ros import params as P
-        from .ros.node import SpindleSimulation
-    except ImportError as e:              # no rclpy: no node to warm
-        _log(f'node skipped ({e})')
-        return False
-
-    class Quiet:
-        def __getattr__(self, name):
-            return lambda *a, **k: True
-
-    # the constructor builds the system (stiffness worker) and calls the RK4 block once
-    sim = SpindleSimulation(P.defaults(), model, Quiet(), Quiet())
-    sim._integrate_block(sim.block)                   # one block as the integrate thread does
-    return True
-
-
 def warm() -> list[str]:
     """Run every path; returns the names of those run."""
     from .core.params import load_model, validate_inputs
@@ -81,11 +70,10 @@ def warm() -> list[str]:
     op = validate_inputs(10000, 4, 10)
     done = []
     for name, run in (('core', lambda: warm_core(model, op)),
-                      ('headless recorder', lambda: warm_headless(model, op)),
-                      ('sweeps', lambda: warm_sweeps(model)),
-                      ('node', lambda: warm_node(model))):
-        if run() is not False:
-            done.append(name)
+                      ('engine (node, simulate, recorder)', lambda: warm_engine(model)),
+                      ('sweeps', lambda: warm_sweeps(model))):
+        run()
+        done.append(name)
     return done
 
 

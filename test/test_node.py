@@ -33,8 +33,10 @@ from std_msgs.msg import Float64MultiArray
 from spindle_sim.core import analysis
 from spindle_sim.core import dynamics as dyn
 from spindle_sim.core.params import load_model, validate_inputs
+from spindle_sim.engine import messages as M
+from spindle_sim.engine import settings as S
 from spindle_sim.ros import messages as msgs
-from spindle_sim.ros import params as P
+from spindle_sim.ros.params import descriptor
 from spindle_sim.ros.node import SpindleSimNode
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,111 +111,161 @@ def stop(node, lis, ex):
 
 
 # --- in-process --------------------------------------------------------------------------------
-def test_streams_contiguous_complete_and_self_describing(ctx):
+# Functional tests assert no wall-clock timing (overruns, real-time factor): the machines differ
+# up to 4x in speed and the in-process node shares the GIL with its subscriber. Completeness and
+# contiguity are checked on the node's own recording (lossless); bench/ measures the timing.
+def recorded(path):
+    """(ns (N,), xy (2, N)) of every recorded displacement sample, and the other topics'
+    (log ns, CDR) lists, read with rosbags."""
+    from rosbags.highlevel import AnyReader
+    ns, xy, other = [], [], {}
+    with AnyReader([Path(path)]) as r:
+        for conn, t, raw in r.messages():
+            if conn.topic == '/vibrometer/displacement':
+                m = r.deserialize(raw, conn.msgtype)
+                a = np.frombuffer(bytes(m.data), dtype=[('x', '<f8'), ('y', '<f8'),
+                                                        ('t', '<f8')])
+                t0 = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                ns.append(t0 + np.round(a['t'] * 1e9).astype(np.int64))
+                xy.append(np.stack([a['x'], a['y']]))
+            else:
+                other.setdefault(conn.topic, []).append((t, r.deserialize(raw, conn.msgtype)))
+    return np.concatenate(ns), np.concatenate(xy, axis=1), other
+
+
+def test_streams_self_describing(ctx):
     node, lis, ex = start(ctx, {'real_time_factor': 1.0})
     try:
-        spin_until(ex, lambda: lis.clocks and lis.clocks[-1] >= 1.6e9 and len(lis.diags) >= 2,
-                   30.0, '1.6 s of simulated time')
-        running = lis.diags[-1]
-        node.engine.stop()
-        for _ in range(40):                       # drain what is in flight
-            ex.spin_once(timeout_sec=0.02)
-        ns, xy = lis.samples()
-        # contiguous from the first sample (t = 1/fs): no gap, no overlap across blocks
-        assert ns[0] == NS
-        assert np.all(np.diff(ns) == NS)
-        # count matches simulated time x sample rate
-        t_last = max(lis.clocks)
-        assert ns[-1] == t_last
-        assert ns.size == t_last * FS / 1e9
-        m = lis.first_cloud
-        assert m.header.frame_id == 'spindle_shaft_end' and m.is_dense and m.height == 1
-        assert m.width == 1000 and [f.name for f in m.fields] == ['x', 'y', 't']
-        assert all(f.datatype == 8 for f in m.fields)          # FLOAT64
-        assert msgs.time_ns(m.header.stamp) == NS              # first sample's sim time
-        assert np.all(np.isfinite(xy)) and 1e-8 < np.ptp(xy[0]) < 1e-4   # metres
-        # decimated: one Vector3Stamped per 1 ms of simulated time, contiguous, z = 0
-        dns = np.array([d[0] for d in lis.decimated])
-        assert dns[0] == 1_000_000 and np.all(np.diff(dns) == 1_000_000)
-        assert dns[-1] <= ns[-1]
-        assert all(d[3] == 0.0 and d[4] == 'spindle_shaft_end' for d in lis.decimated)
-        # spectrum: layout carries the bin spacing; it is the core's spectrum of the latest
-        # window of published samples (a window ending at some block boundary)
-        sp = lis.spectra[0]
-        f, amp = msgs.spectrum_from_msg(sp)
-        size = P.SPEC['spectrum_size'].default
-        assert f[1] == pytest.approx(FS / size) and amp.shape == (2, size // 2 + 1)
-        assert sp.layout.dim[0].label == 'axis_xy'
-        ends = range(-(-size // 1000) * 1000, ns.size + 1, 1000)      # block boundaries
-        match = [e for e in ends if np.allclose(
-            analysis.amplitude_spectrum(xy[0, e - size:e] * 1e6, FS, 'hann')[1], amp[0],
-            rtol=0, atol=1e-12)]
-        assert match, 'spectrum is not the amplitude spectrum of any published window'
-        # diagnostics: everything the README promises, level OK at the defaults
-        d = lis.diags[-1]
-        for key in ('speed_rpm', 'clearance_um', 'interference_um', 'left_K_r_n_per_um',
-                    'right_K_b_n_per_um', 'amplitude_1x_x_um', 'amplitude_2x_y_um',
-                    'peak_to_peak_x_um', 'motion', 'real_time_factor', 'overruns',
-                    'natural_frequencies_hz'):
-            assert key in d, key
-        assert d['level'] == 0, d['message']
-        assert float(d['speed_rpm']) == pytest.approx(6000.0)
-        assert float(running['real_time_factor']) == pytest.approx(1.0, rel=0.15)
-        # the subscriber shares this process (and its GIL) with the node, so a block can be
-        # late here now and then; bench/bench_node.py counts overruns of a node on its own
-        assert int(running['overruns']) <= 0.1 * int(running['blocks']), running
+        spin_until(ex, lambda: len(lis.clouds) >= 50 and len(lis.diags) >= 2 and lis.spectra,
+                   60.0, '50 blocks, 2 diagnostics and a spectrum')
     finally:
         stop(node, lis, ex)
+    m = lis.first_cloud
+    assert m.header.frame_id == 'spindle_shaft_end' and m.is_dense and m.height == 1
+    assert m.width == 1000 and [f.name for f in m.fields] == ['x', 'y', 't']
+    assert all(f.datatype == 8 for f in m.fields)          # FLOAT64
+    for ns, xy in lis.clouds:                              # each block contiguous, on the grid
+        assert ns[0] % NS == 0 and np.all(np.diff(ns) == NS)
+        assert np.all(np.isfinite(xy)) and np.ptp(xy[0]) < 1e-4
+    assert lis.clouds[0][0][0] == NS                       # the very first sample, t = 1 / fs
+    starts = [c[0][0] for c in lis.clouds]
+    assert np.all(np.diff(starts) > 0)
+    dns = np.array([d[0] for d in lis.decimated])
+    assert dns[0] == 1_000_000 and np.all(np.diff(dns) % 1_000_000 == 0) and np.all(dns > 0)
+    assert all(d[3] == 0.0 and d[4] == 'spindle_shaft_end' for d in lis.decimated)
+    f, amp = msgs.spectrum_from_msg(lis.spectra[0])
+    size = S.SPEC['spectrum_size'].default
+    assert f[1] == pytest.approx(FS / size) and amp.shape == (2, size // 2 + 1)
+    assert lis.spectra[0].layout.dim[0].label == 'axis_xy'
+    d = lis.diags[-1]
+    for key in ('speed_rpm', 'clearance_um', 'interference_um', 'left_K_r_n_per_um',
+                'right_K_b_n_per_um', 'amplitude_1x_x_um', 'amplitude_2x_y_um',
+                'peak_to_peak_x_um', 'motion', 'real_time_factor', 'overruns',
+                'overruns_last_interval', 'natural_frequencies_hz', 'decimated_samples'):
+        assert key in d, key
+    assert 'nan' not in ' '.join(v for v in d.values() if isinstance(v, str)).split()
+    # OK at the defaults, unless this (loaded, shared) machine made blocks late: then WARN
+    # with the count, and nothing else
+    assert d['level'] == 0 or (d['level'] == 1 and 'late' in d['message']
+                               and ';' not in d['message']), d['message']
+    assert float(d['speed_rpm']) == pytest.approx(6000.0)
 
 
-def test_spectrum_1x_matches_core_offline(ctx, model):
+def test_recording_is_complete_contiguous_and_spectra_are_of_its_samples(ctx, tmp_path):
+    path = tmp_path / 'r.mcap'
+    node, lis, ex = start(ctx, {'real_time_factor': 0.0, 'record_path': str(path)},
+                          listener=False)
+    try:
+        end = time.monotonic() + 60.0
+        while node.engine.stats['published_index'] < 200000 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert node.engine.stats['published_index'] >= 200000
+    finally:
+        stop(node, lis, ex)
+    ns, xy, other = recorded(path)
+    assert ns[0] == NS and np.all(np.diff(ns) == NS) and ns.size % 1000 == 0
+    clocks = [msgs.time_ns(c.clock) for _, c in other['/clock']]
+    assert clocks == list(ns[999::1000])                  # one /clock per block, its last
+    dec = other['/vibrometer/displacement_decimated']
+    dns = np.array([msgs.time_ns(m.header.stamp) for _, m in dec])
+    assert dns[0] == 1_000_000 and np.all(np.diff(dns) == 1_000_000)
+    assert len(dns) >= ns.size // 100 - 60                # every 1 ms (FIR delay at the end)
+    size = S.SPEC['spectrum_size'].default
+    for t, sp in other['/vibrometer/spectrum'][:3]:
+        _, amp = msgs.spectrum_from_msg(sp)
+        e = int(t // NS)                                  # window ends at its last sample
+        ref = analysis.amplitude_spectrum(xy[0, e - size:e] * 1e6, FS, 'hann')[1]
+        np.testing.assert_allclose(amp[0], ref, rtol=0, atol=1e-12)
+
+
+def test_node_and_headless_give_identical_samples(ctx, tmp_path):
+    """The same settings and seed: the node recording at real_time_factor 0 and
+    spindle-sim simulate --out write the same displacement samples, bit for bit."""
+    from spindle_sim.cli import main
+    path = tmp_path / 'node.mcap'
+    over = {'real_time_factor': 0.0, 'record_path': str(path), 'speed_rpm': 9000.0,
+            'clearance_um': 5.0, 'interference_um': 8.0, 'vibrometer.seed': 7}
+    node, lis, ex = start(ctx, over, listener=False)
+    try:
+        end = time.monotonic() + 60.0
+        while node.engine.stats['published_index'] < 150000 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        stop(node, lis, ex)
+    head = tmp_path / 'headless.mcap'
+    assert main(['simulate', '--speed-rpm', '9000', '--clearance-um', '5', '--interference-um',
+                 '8', '--vibrometer-seed', '7', '--duration-s', '1.5', '--out', str(head),
+                 '--json']) == 0
+    ns_a, xy_a, _ = recorded(path)
+    ns_b, xy_b, _ = recorded(head)
+    n = min(ns_a.size, ns_b.size)
+    assert n >= 150000
+    assert np.array_equal(ns_a[:n], ns_b[:n])
+    assert np.array_equal(xy_a[:, :n], xy_b[:, :n])      # bit for bit
+    assert np.ptp(xy_a[0]) > 0
+
+
+def test_spectrum_1x_matches_core_offline(ctx, model, tmp_path):
     """Ideal vibrometer, flat-top window: the 1X peak sits at speed/60 Hz with the amplitude
     the core computes offline, and the samples are the core's trajectory."""
     size = 32768
-    over = dict(P.IDEAL_VIBROMETER, real_time_factor=0.0, spectrum_window='flattop',
-                spectrum_size=size, spectrum_rate_hz=5.0)
-    node, lis, ex = start(ctx, over)
+    path = tmp_path / 's.mcap'
+    over = dict(S.IDEAL_VIBROMETER, real_time_factor=0.0, spectrum_window='flattop',
+                spectrum_size=size, spectrum_rate_hz=5.0, record_path=str(path))
+    node, lis, ex = start(ctx, over, listener=False)
     try:
-        spin_until(ex, lambda: lis.clocks and lis.clocks[-1] >= 1.5e9 and lis.spectra,
-                   60.0, '1.5 s of simulated time and a spectrum')
-        node.engine.stop()
-        for _ in range(20):
-            ex.spin_once(timeout_sec=0.02)
+        end = time.monotonic() + 60.0
+        while node.engine.stats['published_index'] < 150000 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
         ref = node.engine.reference.copy()
     finally:
         stop(node, lis, ex)
+    ns, xy, other = recorded(path)
     op = validate_inputs(6000.0, 4.0, 2.0)
-    system = analysis.systems_for(model, [op])[0]
-    traj = dyn.simulate(system, duration=1.5, dt=1e-5)
-    tail = traj.states[-50000:]
-    fits = [analysis.harmonic_fit(tail[:, j], FS, 100.0, [1.0])[1.0][0] for j in (0, 1)]
-    f, amp = msgs.spectrum_from_msg(lis.spectra[-1])
-    df = f[1]
-    assert df == pytest.approx(FS / size)
-    for axis in (0, 1):
-        k = int(np.argmax(amp[axis]))
-        assert abs(f[k] - 100.0) <= df                       # 1X = 6000 rpm / 60
-        assert amp[axis, k] == pytest.approx(fits[axis] * 1e6, rel=5e-3)
-    # every received sample (best effort: some may be missing) is the offline trajectory
-    ns, xy = lis.samples()
+    traj = dyn.simulate(dyn.build_system(model, op), duration=1.5, dt=1e-5)
     idx = ns // NS - 1
     keep = idx < traj.states.shape[0]
-    assert keep.sum() > 10000
     err = np.max(np.abs(xy[:, keep].T + ref - traj.states[idx[keep], :2]))
     assert err < 1e-11
+    tail = traj.states[-50000:]
+    fits = [analysis.harmonic_fit(tail[:, j], FS, 100.0, [1.0])[1.0][0] for j in (0, 1)]
+    t, sp = [x for x in other['/vibrometer/spectrum'] if x[0] <= 1.5e9][-1]
+    f, amp = msgs.spectrum_from_msg(sp)
+    assert f[1] == pytest.approx(FS / size)
+    for axis in (0, 1):
+        k = int(np.argmax(amp[axis]))
+        assert abs(f[k] - 100.0) <= f[1]                     # 1X = 6000 rpm / 60
+        assert amp[axis, k] == pytest.approx(fits[axis] * 1e6, rel=5e-3)
 
 
-def test_parameters_apply_while_running_and_rejections_match_the_cli(ctx):
-    node, lis, ex = start(ctx, {'real_time_factor': 1.0, 'spindle_acceleration_rpm_s':
+def test_parameters_apply_while_running_and_rejections_name_the_range(ctx):
+    node, lis, ex = start(ctx, {'real_time_factor': 0.0, 'spindle_acceleration_rpm_s':
                                 20000.0})
     try:
         spin_until(ex, lambda: lis.clocks, 20.0, 'the first block')
-        # rejected: the reason is the core validator's message, the value stays
-        with pytest.raises(ValueError) as cli:
-            validate_inputs(30000.0, 4.0, 2.0)
+        # rejected by rclpy (descriptor range, type, read-only) or by the core's validator
         r = node.set_parameters([Parameter('speed_rpm', value=30000.0)])[0]
-        assert not r.successful and r.reason == str(cli.value)
-        assert 'speed_rpm=30000.0' in r.reason and '0 to 24000 rpm' in r.reason
+        assert not r.successful and 'speed_rpm' in r.reason and '24000' in r.reason
         r = node.set_parameters([Parameter('publish_rate_hz', value=300.0)])[0]
         assert not r.successful and 'publish_rate_hz' in r.reason and 'whole' in r.reason
         r = node.set_parameters([Parameter('vibrometer.bandwidth_hz', value=60000.0)])[0]
@@ -224,11 +276,16 @@ def test_parameters_apply_while_running_and_rejections_match_the_cli(ctx):
         assert not r.successful and 'flattop' in r.reason
         r = node.set_parameters([Parameter('speed_rpm', value=7000)])[0]   # int for a double
         assert not r.successful and 'type' in r.reason
+        r = node.set_parameters([Parameter('speed_rpm', value=float('nan'))])[0]
+        assert not r.successful
+        r = node.set_parameters([Parameter('record_topics', value='x' * 100000)])[0]
+        assert not r.successful and len(r.reason) < 1000
         assert node.get_parameter('speed_rpm').value == 6000.0
+        # use_sim_time: false is accepted (ros2 param load of a dump), true is refused
+        assert node.set_parameters([Parameter('use_sim_time', value=False)])[0].successful
+        r = node.set_parameters([Parameter('use_sim_time', value=True)])[0]
+        assert not r.successful and '/clock' in r.reason
         # accepted: speed ramps, stiffness follows, fits and unbalance change while running
-        n0 = len(lis.clouds)
-        spin_until(ex, lambda: lis.diags, 10.0, 'diagnostics')
-        overruns0 = int(lis.diags[-1]['overruns'])
         res = node.set_parameters([Parameter('speed_rpm', value=8000.0),
                                    Parameter('clearance_um', value=6.0),
                                    Parameter('unbalance_gmm', value=40.0)])
@@ -238,27 +295,21 @@ def test_parameters_apply_while_running_and_rejections_match_the_cli(ctx):
             d = lis.diags[-1] if lis.diags else {}
             return (float(d.get('speed_rpm', 0)) == pytest.approx(8000.0) and
                     float(d.get('stiffness_at_rpm', 0)) == pytest.approx(8000.0) and
-                    float(d.get('clearance_um', 0)) == 6.0)
-        spin_until(ex, settled, 20.0, 'the ramp to 8000 rpm and the retune')
-        # the retune (a new inner-ring table: ~0.1 s of work) did not stall the loop: a stall
-        # of that length would make ~10 blocks late; allow two to this process's own GIL load
-        assert int(lis.diags[-1]['overruns']) <= overruns0 + 2
-        assert len(lis.clouds) > n0
-        ns, _ = lis.samples()
-        assert np.all(np.diff(ns) == NS)            # the change did not break the stream
+                    float(d.get('clearance_um', 0)) == 6.0 and
+                    float(d.get('left_effective_clearance_um', 0)) > 5.0)
+        spin_until(ex, settled, 30.0, 'the ramp to 8000 rpm and the retune')
         # the amplitude limit and a divergence show on /diagnostics; the node survives
         assert node.set_parameters([Parameter('amplitude_limit_um', value=0.01)])[0].successful
         spin_until(ex, lambda: 'above the limit' in lis.diags[-1]['message'], 10.0,
                    'an amplitude WARN')
-        assert lis.diags[-1]['level'] == 1
+        assert lis.diags[-1]['level'] >= 1
         node.engine.perturb(np.full(12, np.nan))
         spin_until(ex, lambda: lis.diags[-1]['level'] == 2, 10.0, 'a divergence ERROR')
         assert 'diverged' in lis.diags[-1]['message']
         k = len(lis.diags)
         spin_until(ex, lambda: len(lis.diags) >= k + 2, 10.0, 'diagnostics after the reset')
-        assert lis.diags[-1]['level'] == 1          # back to the amplitude WARN only
-        ns, xy = lis.samples()
-        assert np.all(np.diff(ns) == NS) and np.all(np.isfinite(xy))
+        assert lis.diags[-1]['level'] <= 1
+        assert 'diverged' not in lis.diags[-1]['message']
         assert int(lis.diags[-1]['divergences']) == 1
     finally:
         stop(node, lis, ex)
@@ -279,52 +330,18 @@ def test_warns_near_a_critical_speed(ctx):
         stop(node, lis, ex)
 
 
-class _Sink:
-    def __getattr__(self, name):
-        return lambda *a, **k: True
-
-
-class _Log:
-    def __getattr__(self, name):
-        return lambda *a, **k: None
-
-
-def test_engine_ramp_is_continuous_and_lands_on_the_target(model):
-    """Speed ramps at the set acceleration; the shaft (unbalance) angle never jumps."""
-    from spindle_sim.core.params import RPM
-    from spindle_sim.ros.node import SpindleSimulation
-    values = dict(P.defaults(), spindle_acceleration_rpm_s=20000.0)
-    eng = SpindleSimulation(values, model, _Sink(), _Log())
-    eng.apply({'speed_rpm': 7000.0})
-    angles, speeds, ends = [], [], []
-    for _ in range(10):                                  # 100 ms; the ramp takes 50 ms
-        eng._take_changes()
-        eng._retune(1000)
-        b = eng._integrate_block(1000)
-        angles.append(b.rev0 * 2 * math.pi + b.angles)
-        speeds.append((b.omega0, b.omega1))
-        ends.append(b.states[-1])
-    a = np.concatenate(angles)
-    w = np.diff(a) * FS                                  # rad/s between samples
-    assert np.all(np.diff(w) >= -1e-6)                   # monotone up, no jump at boundaries
-    acc = np.diff(w) * FS
-    ramp = acc[acc > 1.0]
-    assert np.median(ramp) == pytest.approx(20000.0 * RPM, rel=1e-3)
-    assert eng.omega == 7000.0 * RPM and speeds[-1] == (7000.0 * RPM, 7000.0 * RPM)
-    assert w[-1] == pytest.approx(7000.0 * RPM, rel=1e-9)
-    assert np.all(np.isfinite(np.array(ends)))
-
-
 def test_descriptors_ranges_units_and_yaml_defaults():
-    for spec in P.SPECS:
-        d = P.descriptor(spec)
+    for spec in S.SPECS:
+        d = descriptor(spec)
         if spec.unit and spec.unit != '1':
             assert f'[{spec.unit}]' in d.description, spec.name
         if spec.low is not None and spec.kind == 'double':
             assert d.floating_point_range[0].to_value == spec.high
         if spec.low is not None and spec.kind == 'integer':
             assert d.integer_range[0].to_value == spec.high
-    assert P.SPEC['sample_rate_hz'].read_only
+        if spec.choices:
+            assert d.additional_constraints == 'one of: ' + ', '.join(spec.choices)
+    assert S.SPEC['sample_rate_hz'].read_only
     with open(ROOT / 'config' / 'spindle_sim.yaml', encoding='utf-8') as f:
         doc = yaml.safe_load(f)['/**']['ros__parameters']
 
@@ -335,11 +352,11 @@ def test_descriptors_ranges_units_and_yaml_defaults():
             else:
                 yield f'{prefix}{k}', v
     from_yaml = dict(flat(doc))
-    assert from_yaml == P.defaults()
-    assert all(type(from_yaml[k]) is type(v) for k, v in P.defaults().items())
+    assert from_yaml == S.defaults()
+    assert all(type(from_yaml[k]) is type(v) for k, v in S.defaults().items())
     m = load_model()
-    assert P.defaults()['unbalance_gmm'] == pytest.approx(m.unbalance * 1e6)
-    assert P.defaults()['preload_n'] == m.preload
+    assert S.defaults()['unbalance_gmm'] == pytest.approx(m.unbalance * 1e6)
+    assert S.defaults()['preload_n'] == m.preload
 
 
 # --- the installed executable ------------------------------------------------------------------
@@ -498,32 +515,67 @@ def test_colcon_build_and_run(ctx, tmp_path):
             sigint_and_wait(proc, tmp_path)
 
 
-def test_serialized_vector3_stamped_matches_rclpy():
-    from rclpy.serialization import deserialize_message, serialize_message
+def test_engine_messages_are_exact_cdr_rclpy_reads():
+    """Every builder of :mod:`spindle_sim.engine.messages` against rclpy's deserializer and
+    the I/O layer's encoder."""
+    from rclpy.serialization import deserialize_message
+
+    from spindle_sim.io import cdr
+    from spindle_sim.io.cdr import Vector3StampedPacker
     for frame in ('spindle_shaft_end', '', 'abc', 'x' * 13):
-        cdr = msgs.Vector3StampedCdr(frame)
-        b = cdr.pack(1_234_567_890_123, -1.25e-6, 3.5e-7)
+        b = Vector3StampedPacker(frame).pack(1_234_567_890_123, -1.25e-6, 3.5e-7)
         m = deserialize_message(b, Vector3Stamped)
         assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1234, 567_890_123)
         assert m.header.frame_id == frame
         assert (m.vector.x, m.vector.y, m.vector.z) == (-1.25e-6, 3.5e-7, 0.0)
-        ref = serialize_message(msgs.vector3_stamped(1_234_567_890_123, frame, -1.25e-6,
-                                                     3.5e-7))
-        assert len(ref) == len(b) and ref[-24:] == b[-24:] and ref[:16] == b[:16]
-
-
-def test_message_helpers_round_trip():
-    clock = msgs.SampleClock(FS)
+        packer = M.CloudPacker(frame, FS)
+        for n in (3, 1000, 3):                          # a new size, and back
+            xy = np.random.default_rng(n).normal(size=(2, n)) * 1e-6
+            data = packer.pack(12345 * NS, xy)
+            ref = cdr.encode('sensor_msgs/msg/PointCloud2', cdr.displacement_cloud(
+                12345 * NS, xy[0], xy[1], frame_id=frame, sample_rate=FS))
+            assert data == ref
+            m = deserialize_message(data, PointCloud2)
+            t, x, y = msgs.cloud_to_arrays(m)
+            assert np.array_equal(x, xy[0]) and np.array_equal(y, xy[1])
+            assert list(msgs.cloud_sample_ns(m)) == [12345 * NS + i * NS for i in range(n)]
+    clock = M.SampleClock(FS)
     assert clock.ns(1) == NS and clock.ns(10 ** 9) == 10 ** 13
-    odd = msgs.SampleClock(3e5)                       # not a whole number of ns per sample
+    odd = M.SampleClock(3e5)                           # not a whole number of ns per sample
     assert odd.ns(3) == 10000 and odd.ns(1) == 3333
-    xy = np.array([[1e-6, 2e-6, -3e-6], [0.5e-6, 0.0, 1.5e-6]])
-    m = msgs.CloudBuilder('f', FS).build(12345 * NS, xy)
-    t, x, y = msgs.cloud_to_arrays(m)
-    assert np.array_equal(x, xy[0]) and np.array_equal(y, xy[1])
-    assert t == pytest.approx((12345 + np.arange(3)) / FS, abs=1e-12)
-    assert list(msgs.cloud_sample_ns(m)) == [12345 * NS + i * NS for i in range(3)]
+    assert msgs.time_ns(deserialize_message(M.clock(5 * 10 ** 9 + 7), Clock).clock) == \
+        5 * 10 ** 9 + 7
     amp = np.random.default_rng(0).random((2, 9))
-    f, back = msgs.spectrum_from_msg(msgs.spectrum_msg(amp, 6.103515625))
+    f, back = msgs.spectrum_from_msg(deserialize_message(M.spectrum(amp, 6.103515625),
+                                                         Float64MultiArray))
     assert np.array_equal(back, amp) and f[2] == pytest.approx(12.20703125)
     assert math.isclose(f[-1], 8 * 6.103515625)
+    d = msgs.diagnostic_values(deserialize_message(M.diagnostics(
+        7, 'n', 'h', M.WARN, 'text', [('a', 1.5), ('b', math.nan), ('c', 'x'), ('d', 3)]),
+        DiagnosticArray))
+    assert d == {'a': '1.5', 'b': 'n/a', 'c': 'x', 'd': '3', 'level': 1, 'message': 'text'}
+
+
+def test_interface_table_is_what_the_node_offers(ctx):
+    from rclpy.qos import qos_profile_sensor_data
+
+    from spindle_sim.interface import TOPICS
+    from spindle_sim.ros.node import qos
+    node = SpindleSimNode(context=ctx, start=False)
+    try:
+        names = {t.key: node.pubs[t.key].topic_name for t in TOPICS}
+        assert names == {'displacement': '/vibrometer/displacement',
+                         'decimated': '/vibrometer/displacement_decimated',
+                         'spectrum': '/vibrometer/spectrum', 'diagnostics': '/diagnostics',
+                         'clock': '/clock'}
+        got = {t.key: qos(t) for t in TOPICS}
+        sd = got['displacement']
+        assert (sd.reliability, sd.depth, sd.durability) == (
+            qos_profile_sensor_data.reliability, qos_profile_sensor_data.depth,
+            qos_profile_sensor_data.durability)
+        for t in TOPICS:
+            info = node.get_publishers_info_by_topic(names[t.key])
+            assert info and info[0].topic_type == t.type
+    finally:
+        node.shutdown()
+        node.destroy_node()

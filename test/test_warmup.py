@@ -3,7 +3,7 @@ and the sweeps use, with the argument types they use (else their first call comp
 
 Checked in a fresh interpreter with an empty cache of its own (NUMBA_CACHE_DIR, as after an
 install; ~15-40 s): after warmup every cached kernel has compiled a signature, and the real paths
-run afterwards (the node's engine threads, ``spindle-sim simulate`` with and without ``--out``, a
+run afterwards (the engine's threads as the node runs them, ``spindle-sim simulate`` with and without ``--out``, a
 bifurcation sweep, a fit-design batch) add none.
 """
 
@@ -21,7 +21,7 @@ import contextlib, importlib, io, os, tempfile, time
 from numba.core.dispatcher import Dispatcher
 
 MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics', 'spindle_sim.design.runner',
-           'spindle_sim.ros.node')
+           'spindle_sim.core.lumped')
 UNUSED = {'spindle_sim.core.dynamics.rhs_at'}    # tests and benchmarks only
 
 
@@ -52,8 +52,8 @@ from spindle_sim import cli
 from spindle_sim.core import analysis
 from spindle_sim.core.params import load_model, validate_inputs
 from spindle_sim.design.runner import Settings, evaluate_batch
-from spindle_sim.ros import params as P
-from spindle_sim.ros.node import SpindleSimulation
+from spindle_sim.engine import settings as S
+from spindle_sim.engine.simulation import Simulation
 
 model = load_model()
 with tempfile.TemporaryDirectory() as d, contextlib.redirect_stdout(io.StringIO()):
@@ -70,11 +70,11 @@ class Sink:
     def __init__(self):
         self.clocks = 0
 
-    def publish_clock(self, ns):
-        self.clocks += 1
+    def write(self, key, data, ns):
+        self.clocks += key == 'clock'
 
-    def __getattr__(self, name):
-        return lambda *a, **k: True
+    def ok(self):
+        return True
 
 
 class Log:
@@ -83,7 +83,7 @@ class Log:
 
 
 sink = Sink()
-sim = SpindleSimulation(dict(P.defaults(), real_time_factor=0.0), model, sink, Log())
+sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, sink, Log())
 sim.start()
 end = time.monotonic() + 60.0
 while sink.clocks < 20 and time.monotonic() < end:
@@ -103,7 +103,6 @@ print('ok', len(after))
 
 
 def test_warmup_covers_every_kernel_the_programs_use(tmp_path):
-    pytest.importorskip('rclpy')                  # the node's kernel is part of the check
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path / 'numba'),
                ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '0')) + 37) % 100 + 1))
     r = subprocess.run([sys.executable, '-c', CHECK], cwd=tmp_path, env=env,

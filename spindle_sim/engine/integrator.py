@@ -7,7 +7,7 @@ Every change takes effect at a block boundary:
   is retuned ahead of the speed every ``RETUNE_RPM`` and exactly (new equilibrium) once the
   speed has landed;
 * the fits and the other stiffness inputs (:data:`RAMPED`) ramp too: the system is rebuilt in
-  steps no larger than :data:`RAMP_STEP`, at most one step per block, so the rings are never
+  steps no larger than :data:`RAMP_STEP`, one step per chunk of blocks, so the rings are never
   pressed into a bore that has just shrunk under them (a jump from a 30 um to a 4 um clearance
   would put them 26 um into it);
 * the unbalance acts at once (a force, no geometry).
@@ -33,8 +33,9 @@ from .worker import BuildRequest, Built, StiffnessWorker
 
 RETUNE_RPM = 50.0              # during a speed ramp, a new system every this many rpm
 # the most a ramped parameter changes per rebuild (edge units)
-RAMP_STEP = {'clearance_um': 0.25, 'interference_um': 2.0, 'preload_n': 250.0,
-             'temperature_scale': 0.02}
+# (temperature_scale 0 to 3 moves the effective clearances by ~0.5-1.3 um at these speeds)
+RAMP_STEP = {'clearance_um': 0.5, 'interference_um': 2.0, 'preload_n': 250.0,
+             'temperature_scale': 0.15}
 RAMPED = tuple(RAMP_STEP)
 
 
@@ -199,8 +200,13 @@ class Integrator:
                 return BuildRequest(self.epoch, values, ahead, False, self.rest)
             return None
         if fits or self._full_speed != self.omega:
-            self._requested_speed = self._full_speed = self.omega
-            return BuildRequest(self.epoch, values, self.omega, True, self.rest)
+            # intermediate steps of a ramp reuse the rest state and the inner-ring table; the
+            # last one is exact, with its own equilibrium
+            last = all(values[k] == self.values[k] for k in RAMPED)
+            self._requested_speed = self.omega
+            if last:
+                self._full_speed = self.omega
+            return BuildRequest(self.epoch, values, self.omega, last, self.rest)
         return None
 
     def _retune(self, samples: int, sync: bool) -> None:

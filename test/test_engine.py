@@ -1,0 +1,229 @@
+"""The rclpy-free engine: ramps, every parameter change, headless analysis, diagnostics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from spindle_sim.core.analysis import steady_run
+from spindle_sim.core.params import RPM, validate_inputs
+from spindle_sim.core.rotor import rotor_model
+from spindle_sim.engine import headless as H
+from spindle_sim.engine import settings as S
+from spindle_sim.engine.diagnostics import DiagnosticsReporter
+from spindle_sim.engine.integrator import Integrator
+from spindle_sim.engine.simulation import Simulation
+
+FS = 100e3
+
+
+class Log:
+    def __init__(self):
+        self.errors = []
+
+    def info(self, text):
+        pass
+
+    warning = info
+
+    def error(self, text):
+        self.errors.append(text)
+
+
+class Collect:
+    """A sink keeping the sample stamps of every message, by topic."""
+
+    def __init__(self):
+        self.clocks = []
+        self.counts = {}
+
+    def write(self, key, data, ns):
+        self.counts[key] = self.counts.get(key, 0) + 1
+        if key == 'clock':
+            self.clocks.append(ns)
+
+    def ok(self):
+        return True
+
+
+def test_ramp_is_continuous_and_lands_on_the_target(model):
+    """Speed ramps at the set acceleration; the shaft (unbalance) angle never jumps."""
+    values = dict(S.defaults(), spindle_acceleration_rpm_s=20000.0)
+    integ = Integrator(values, model, rotor_model(), Log())
+    integ.apply({'speed_rpm': 7000.0})
+    angles, speeds, ends = [], [], []
+    for _ in range(10):                                  # 100 ms; the ramp takes 50 ms
+        b = integ.chunk(1, sync=True)
+        angles.append(b.rev0 * 2 * math.pi + b.angles)
+        speeds.append((b.omega0, b.omega1))
+        ends.append(b.states[-1])
+    a = np.concatenate(angles)
+    w = np.diff(a) * FS                                  # rad/s between samples
+    assert np.all(np.diff(w) >= -1e-6)                   # monotone up, no jump at boundaries
+    acc = np.diff(w) * FS
+    ramp = acc[acc > 1.0]
+    assert np.median(ramp) == pytest.approx(20000.0 * RPM, rel=1e-3)
+    assert integ.omega == 7000.0 * RPM and speeds[-1] == (7000.0 * RPM, 7000.0 * RPM)
+    assert w[-1] == pytest.approx(7000.0 * RPM, rel=1e-9)
+    assert np.all(np.isfinite(np.array(ends)))
+    assert integ.info['system_rpm'] == pytest.approx(7000.0)        # exact retune on landing
+
+
+def extremes(name, model):
+    """The smallest and largest values of ``name`` the validator accepts with every other
+    parameter at its default (bisection from the default toward each end of its range)."""
+    spec = S.SPEC[name]
+    base = S.defaults()
+
+    def ok(v):
+        try:
+            S.validate(dict(base, **{name: v}), [name], model)
+            return True
+        except ValueError:
+            return False
+    out = []
+    for bound in (spec.low, spec.high):
+        if ok(bound):
+            out.append(bound)
+            continue
+        good, bad = float(spec.default), float(bound)
+        for _ in range(40):
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if ok(int(mid) if spec.kind == 'integer' else mid) else \
+                (good, mid)
+        out.append(int(good) if spec.kind == 'integer' else good)
+    return out
+
+
+def settable():
+    """Every parameter the node lets a user change, with the values to go between."""
+    for spec in S.SPECS:
+        if spec.read_only or spec.group == 'recording':
+            continue
+        if spec.choices:
+            yield spec.name, list(spec.choices)
+        elif spec.kind == 'bool':
+            yield spec.name, [not spec.default, spec.default]
+        elif spec.low is not None:
+            yield spec.name, None                    # range: its extremes (bisected)
+
+
+@pytest.mark.parametrize('name,choices', list(settable()))
+def test_every_parameter_changes_extreme_to_extreme_without_divergence(model, name, choices):
+    """Each parameter from one end of what is accepted to the other and back, while
+    running: the integration never diverges and the stream stays contiguous."""
+    values = [*extremes(name, model), *extremes(name, model)[::-1]] if choices is None \
+        else choices
+    if name == 'real_time_factor':
+        values = [0.0]                               # paced runs are the node tests' business
+    log = Log()
+    sink = Collect()
+    base = dict(S.defaults(), real_time_factor=0.0, spindle_acceleration_rpm_s=100000.0)
+    sim = Simulation(base, model, sink, log)
+    sim.run(20000)
+    for v in values:
+        S.validate(dict(sim.integ.values, **{name: v}), [name], model,
+                   speed_now_rpm=sim.speed_rpm)
+        sim.apply({name: v})
+        sim.run(int(0.4 * FS) if name != 'speed_rpm' else int(0.5 * FS))
+    for _ in range(40):                              # until every ramp has landed
+        if not sim.integ.ramping:
+            break
+        sim.run(5000)
+    sim.run(20000)
+    assert not sim.integ.ramping
+    assert sim.integ.divergences == 0, log.errors[:2]
+    ns = np.array(sink.clocks)
+    assert np.all(np.diff(ns) > 0)
+    blocks = np.diff(ns) // 10000                    # samples per block, each a whole block
+    assert np.all(blocks >= 100) and np.all(blocks <= 10000)
+    assert sim.stats['published_index'] * 10000 == ns[-1]
+    snap = sim.snapshot()
+    assert np.all(np.isfinite(snap['p2p']))
+
+
+def test_clearance_30_to_4_um_ramps_in_without_divergence(model):
+    """The reported case: clearance_um 30, then 4 (the rings would be 26 um in the bore)."""
+    sink = Collect()
+    sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, sink, Log())
+    sim.apply({'clearance_um': 30.0})
+    sim.run(int(3 * FS))
+    assert sim.integ.applied['clearance_um'] == 30.0
+    sim.apply({'clearance_um': 4.0})
+    sim.run(int(3 * FS))
+    assert sim.integ.applied['clearance_um'] == 4.0
+    assert sim.integ.divergences == 0
+    assert sim.integ.info['supports']['left']['clearance'] < 5e-6
+
+
+def test_headless_steady_matches_the_core_and_memory_stays_bounded(model, tmp_path):
+    values = H.values_for(model, speed_rpm=10000.0, clearance_um=4.0, interference_um=10.0)
+    data = tmp_path / 'd.npz'
+    s = H.steady(model, values, 1.0, 0.2, data=str(data))
+    ref = steady_run(model, validate_inputs(10000, 4, 10), 1.0, 0.2).summary
+    for k in ('p2p_x', 'p2p_y', 'max_abs_y', 'mean_x', 'range'):
+        assert s[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-15), k
+    for axis in 'xy':
+        for o, a in ref[f'harmonics_{axis}'].items():
+            assert s[f'harmonics_{axis}'][o] == pytest.approx(a, rel=1e-7, abs=1e-15)
+    assert s['natural_frequencies'] == pytest.approx(ref['natural_frequencies'], rel=1e-9)
+    cols = np.load(data)
+    assert sorted(cols) == sorted(['t_s', 'x_r_m', 'y_r_m', 'x_bL_m', 'y_bL_m', 'x_bR_m',
+                                   'y_bR_m'])
+    assert cols['t_s'].size == 100000 and cols['t_s'][0] == pytest.approx(1e-5)
+    assert not list(tmp_path.glob('*.part'))
+
+
+@pytest.mark.parametrize('ending', ['.csv', '.npy', '.npz'])
+def test_column_writer_streams_and_leaves_nothing_on_abort(tmp_path, ending):
+    from spindle_sim.io.columns import ColumnWriter
+    w = ColumnWriter(tmp_path / f'a{ending}', ['t', 'x'], 5)
+    w.write([np.arange(3.0), np.arange(3.0) * 2])
+    w.write([np.arange(3.0, 5.0), np.arange(3.0, 5.0) * 2])
+    path = w.close()
+    if ending == '.csv':
+        back = np.genfromtxt(path, delimiter=',', names=True)
+    else:
+        back = np.load(path)
+    assert np.array_equal(back['x'], np.arange(5.0) * 2)
+    w = ColumnWriter(tmp_path / f'b{ending}', ['t'], 5)
+    w.write([np.zeros(2)])
+    w.abort()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f'a{ending}']
+    with pytest.raises(ValueError, match='data='):
+        ColumnWriter(tmp_path / 'c.txt', ['t'], 1)
+
+
+def test_diagnostics_warn_on_overruns_and_say_n_a_not_nan(model):
+    sim = Simulation(dict(S.defaults(), real_time_factor=0.0, speed_rpm=0.0), model,
+                     Collect(), Log())
+    sim.run(50000)
+    level, message, values = sim.report()
+    assert level == 0, message
+    v = dict(values)
+    assert math.isnan(v['amplitude_1x_x_um'])           # standstill: nothing to fit
+    from spindle_sim.engine.messages import fmt
+    assert fmt(v['amplitude_1x_x_um']) == 'n/a' and fmt(v['real_time_factor']) == 'n/a'
+    rep = DiagnosticsReporter()
+    snap = sim.snapshot()
+    rep.report(snap, sim.integ.values, sim.reference, FS, wall=0.0)
+    snap['overruns'] += 14
+    level, message, values = rep.report(snap, sim.integ.values, sim.reference, FS, wall=1.0)
+    assert level == 1 and '14 block(s) published late' in message
+    assert dict(values)['overruns_last_interval'] == 14
+    level, message, _ = rep.report(snap, sim.integ.values, sim.reference, FS, wall=2.0)
+    assert level == 0                                   # none in the last interval
+
+
+def test_headless_values_refuse_bad_steps_and_durations(model):
+    for step, what in ((0.0, 'step_s=0.0'), (math.nan, 'step_s=nan'), (-1e-5, 'step_s=-1e-05'),
+                       (math.inf, 'step_s=inf'), (3e-6, 'whole multiple')):
+        with pytest.raises(ValueError, match=what.replace('(', r'\(')):
+            H.values_for(model, step_s=step)
+    values = H.values_for(model, speed_rpm=10000.0)
+    for d in (math.inf, math.nan, 0.0, -1.0, 1e9):
+        with pytest.raises(ValueError, match='duration_s'):
+            H.samples_for(values, d)
+    for tr in (-1.0, math.nan, 2.0):
+        with pytest.raises(ValueError, match='transient_s'):
+            H.transient_for(values, 1.0, tr)
