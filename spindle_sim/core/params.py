@@ -171,23 +171,73 @@ INPUT_RANGES = {
 }
 
 
+def _shown(value) -> str:
+    """A value as the user typed it: numbers with :g (no ``np.float64(...)``), others repr."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) or hasattr(value, 'dtype'):
+        try:
+            return f'{float(value):g}'
+        except (TypeError, ValueError):
+            pass
+    return repr(value)
+
+
 def check_range(name: str, value, low: float | None = None, high: float | None = None,
                 unit: str | None = None) -> float:
-    """Return ``value`` as float or raise ValueError naming it, its value and its range."""
+    """Return ``value`` as float or raise ValueError naming it, its value and its range.
+
+    NaN and +-inf are refused whatever the range.
+    """
     if name in INPUT_RANGES:
         lo, hi, u, _ = INPUT_RANGES[name]
         low = lo if low is None else low
         high = hi if high is None else high
         unit = u if unit is None else unit
+    rng = (f'{-math.inf if low is None else low:g} to {math.inf if high is None else high:g} '
+           f'{unit or ""}').rstrip()
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f'{name}={value!r} is not a number; allowed range '
-                         f'{low:g} to {high:g} {unit or ""}'.rstrip()) from None
+        raise ValueError(f'{name}={_shown(value)} is not a number; allowed range {rng}') from None
     if not math.isfinite(v) or (low is not None and v < low) or (high is not None and v > high):
-        raise ValueError(f'{name}={value!r} is outside the allowed range '
-                         f'{low:g} to {high:g} {unit or ""}'.rstrip())
+        raise ValueError(f'{name}={_shown(value)} is outside the allowed range {rng}')
     return v
+
+
+# name -> (low, high, unit) of the run settings (simulated time and RK4 step).
+RUN_RANGES = {
+    'duration_s': (1e-6, 3600.0, 's'),
+    'step_s': (1e-7, 1e-3, 's'),
+}
+
+
+def validate_run(duration_s, transient_s=None, step_s=1e-5, speed_rpm=None) -> float:
+    """The one check of a run's time settings; returns the transient (s) to discard.
+
+    ``duration_s`` and ``step_s`` within :data:`RUN_RANGES` (finite; the step no longer than the
+    run); ``transient_s`` in [0, duration_s), default min(0.2 s, half the duration). With
+    ``speed_rpm`` (the run is analysed) at least two revolutions must remain after the transient
+    (0.5X needs them). Raises ValueError naming the parameter, its value and the allowed range.
+    """
+    d = check_range('duration_s', duration_s, *RUN_RANGES['duration_s'])
+    dt = check_range('step_s', step_s, *RUN_RANGES['step_s'])
+    if dt > d:
+        raise ValueError(f'step_s={dt:g} is outside the allowed range {RUN_RANGES["step_s"][0]:g} '
+                         f'to duration_s={d:g} s')
+    if transient_s is None:
+        t = min(0.2, 0.5 * d)
+    else:
+        t = check_range('transient_s', transient_s, 0.0, d, 's')
+        if t >= d:
+            raise ValueError(f'transient_s={t:g} is outside the allowed range 0 to below '
+                             f'duration_s={d:g} s')
+    if speed_rpm is not None:
+        n = check_range('speed_rpm', speed_rpm)
+        need = 2 * 60.0 / n if n > 0 else 0.0       # 0.5X: two revolutions
+        if d - t < need:
+            raise ValueError(f'duration_s={d:g} with transient_s={t:g} leaves {d - t:g} s to '
+                             f'analyse: at {n:g} rpm at least {need:g} s (two revolutions, for '
+                             '0.5X) are needed')
+    return t
 
 
 def validate_inputs(speed_rpm, clearance_um, interference_um) -> OperatingPoint:
