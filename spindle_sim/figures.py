@@ -6,13 +6,13 @@ the paper's numbers next to ours (the table MODEL.md quotes).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from . import plots
+from .clitools import dumps
 from .core import analysis as an
 from .core.clearance import outer_ring_stiffness
 from .core.interference import inner_ring_stiffness_table
@@ -297,7 +297,7 @@ class FigureSet:
         summary = {'files': self.files, 'paper_vs_model': self.compare,
                    'fig09_route': getattr(self, 'route', None), 'quick': self.quick}
         path = self.out / 'summary.json'
-        path.write_text(json.dumps(summary, indent=1))
+        path.write_text(dumps(summary))        # strict JSON: NaN / inf as null
         self.files.append(str(path))
         return summary
 

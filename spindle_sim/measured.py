@@ -7,6 +7,7 @@ the pictures through :mod:`spindle_sim.plots`.
 
 from __future__ import annotations
 
+import errno
 import math
 import warnings
 from dataclasses import dataclass
@@ -55,7 +56,7 @@ def load(path, speed_rpm=None, filter_window=5, t_start=None, duration=None,
     from .io.csv_import import import_csv, import_mcap
     p = str(path)
     if not Path(p).is_file():
-        raise ValueError(f'{p}: no such file')
+        raise FileNotFoundError(errno.ENOENT, 'no such file', p)
     notes = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')

@@ -27,11 +27,31 @@ The window itself: ``spindle_sim.design.recommend.recommend(build_maps(grid, row
 imported only when a scheduler or client is given; matplotlib only by ``design.plots``.
 """
 
-from .grid import Grid, from_ranges
-from .recommend import build_maps, fit_sensitivity
-from .runner import RunStats, Settings, evaluate_batch, make_batches, run_design
-from .store import ResultStore, fingerprint, read_rows, rows_to_csv, write_table
+# The names below load their module on first use (PEP 562), so that ``spindle_sim.design.cli``
+# (which spindle-sim imports to build its parser) does not pull in numba through the runner.
+_EXPORTS = {
+    'Grid': 'grid', 'from_ranges': 'grid',
+    'build_maps': 'recommend', 'fit_sensitivity': 'recommend',
+    'RunStats': 'runner', 'Settings': 'runner', 'evaluate_batch': 'runner',
+    'make_batches': 'runner', 'run_design': 'runner',
+    'ResultStore': 'store', 'fingerprint': 'store', 'read_rows': 'store', 'rows_to_csv': 'store',
+    'write_table': 'store',
+}
 
 __all__ = ['Grid', 'from_ranges', 'Settings', 'RunStats', 'evaluate_batch', 'make_batches',
            'run_design', 'ResultStore', 'fingerprint', 'read_rows', 'rows_to_csv', 'write_table',
            'build_maps', 'fit_sensitivity']
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    import importlib
+    value = getattr(importlib.import_module(f'.{module}', __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

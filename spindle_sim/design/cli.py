@@ -5,16 +5,16 @@ code and raises ValueError for bad input (``spindle_sim.cli.main`` prints it, ex
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 from pathlib import Path
 
 from . import grid as gr
 from . import recommend as rc
-from .runner import DEFAULT_BATCH_SECONDS, Settings, run_design
-from .store import ResultStore, fingerprint, write_table
+
+# runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser imports no numba or dask
+# (the runner does; test_cli checks the two agree)
+DEFAULT_BATCH_SECONDS = 4.0
 
 DESCRIPTION = """\
 Evaluate the rotor-bearing model over clearance fit C0 x interference fit dI x speed (defaults:
@@ -34,7 +34,8 @@ def add_parser(subparsers):
         description=DESCRIPTION)
     p.add_argument('--config', metavar='YAML', default=None,
                    help='spindle model data (default: the packaged config/spindle_model.yaml)')
-    p.add_argument('--json', action='store_true', help='print the JSON summary on stdout')
+    p.add_argument('--json', action='store_true',
+                   help='print the JSON summary on stdout (strict JSON: NaN and inf as null)')
     g = p.add_argument_group('grid (START STOP STEP, stop included)')
     g.add_argument('--speed-rpm', type=float, nargs=3, metavar=('START', 'STOP', 'STEP'),
                    default=list(gr.DEFAULT_SPEED_RPM), help='speeds (1000 20000 500)')
@@ -55,7 +56,9 @@ def add_parser(subparsers):
                    help='revolutions recorded after them for the 1X fit, rounded up to a '
                         'multiple of the motion period (8)')
     s.add_argument('--step-s', type=float, default=1e-5, metavar='S', help='RK4 step (1e-5)')
-    s.add_argument('--start', choices=('equilibrium', 'centre'), default='equilibrium')
+    s.add_argument('--start', choices=('equilibrium', 'centre'), default='equilibrium',
+                   help='initial state: static equilibrium (default) or every mass at its bore '
+                        'centre')
     r = p.add_argument_group('where it runs')
     r.add_argument('--scheduler', metavar='tcp://HOST:PORT', default=None,
                    help='address of a running Dask scheduler (default: the local cores)')
@@ -87,7 +90,8 @@ def add_parser(subparsers):
     return p
 
 
-def _settings(args) -> Settings:
+def _settings(args):
+    from .runner import Settings
     return Settings(n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
                     dt=float(args.step_s), tail_revs=args.tail_revs)
 
@@ -107,16 +111,19 @@ def _count_done(grid, store) -> int:
 
 
 def cmd_fit_design(args) -> int:
-    from ..core.params import load_model, with_inputs
+    from ..clitools import dumps
+    from ..core.params import check_range, load_model, with_inputs
+    from .runner import run_design
+    from .store import ResultStore, fingerprint
     model = with_inputs(load_model(args.config), unbalance_gmm=args.unbalance_gmm,
                         preload_n=args.preload_n)
     grid = gr.from_ranges(args.speed_rpm, args.clearance_um, args.interference_um)
     gr.check_model_domain(model, grid)
     settings = _settings(args)
-    if args.threads is not None and args.threads < 1:
-        raise ValueError(f'--threads={args.threads}: must be >= 1')
-    if args.bands < 1:
-        raise ValueError(f'--bands={args.bands}: must be >= 1')
+    if args.threads is not None:
+        check_range('threads', args.threads, 1, 4096, '')
+    check_range('bands', args.bands, 1, 100, '')
+    check_range('batch_seconds', args.batch_seconds, 1e-3, 86400.0, 's')
     rc.recommend_args_check(args.window_clearance_um, args.window_interference_um,
                             args.tolerance, args.min_clearance_um)
     out = Path(args.output)
@@ -138,10 +145,10 @@ def cmd_fit_design(args) -> int:
             bar.close()
     summary = summarize(grid, store, settings, stats, args, out)
     summary['wall_s'] = time.perf_counter() - t0
-    summary = _finite(summary)
-    (out / 'summary.json').write_text(json.dumps(summary, indent=1), encoding='utf-8')
+    text = dumps(summary)                        # strict JSON: NaN / inf as null
+    (out / 'summary.json').write_text(text, encoding='utf-8')
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print(text)
         return 0
     for line in text_lines(summary):
         print(line)
@@ -150,6 +157,7 @@ def cmd_fit_design(args) -> int:
 
 def summarize(grid, store, settings, stats, args, out) -> dict:
     """Table, maps, recommendation and PNGs of a finished run; the JSON summary."""
+    from .store import write_table
     rows = store.table(grid)
     files = [write_table(out / 'fit_design.csv', rows)]
     maps = rc.build_maps(grid, rows)
@@ -175,17 +183,6 @@ def summarize(grid, store, settings, stats, args, out) -> dict:
         'output': str(out),
         'files': files,
     }
-
-
-def _finite(v):
-    """The summary with NaN / inf as None (strict JSON)."""
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def _w(d) -> str:

@@ -1,0 +1,65 @@
+"""The ``spindle-sim`` command line: subcommands over the core; ``main(argv) -> int``.
+
+Flags carry their units (``--speed-rpm``, ``--clearance-um``) and are shared across subcommands;
+every subcommand has ``--json`` for scripts (strict JSON: NaN / inf as null) and, where it
+draws, ``--output file.png``. Inputs go through :func:`spindle_sim.core.params.validate_inputs`,
+the validator the ROS node uses too, and the run times through
+:func:`spindle_sim.core.params.validate_run`.
+
+Building the parser imports only argparse and the subcommand modules' registration code
+(``stiffness``, ``dynamics``, ``figures``, ``measured``, ``design.cli``): numpy, scipy, numba,
+dask and matplotlib are imported by the command that needs them, so ``--help`` is quick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import dynamics, figures, measured, stiffness
+
+PROG = 'spindle-sim'
+
+
+def _parser() -> argparse.ArgumentParser:
+    from ..clitools import version_text
+    from ..design.cli import add_parser as add_fit_design
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description='Motorized-spindle rotor-bearing simulator with bearing-fit stiffness models.')
+    parser.add_argument('--version', action='version', version=version_text(PROG),
+                        help='print the version and exit')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    stiffness.add_parsers(sub)
+    dynamics.add_parsers(sub)
+    figures.add_parsers(sub)
+    measured.add_parsers(sub)
+    add_fit_design(sub)
+    p = sub.add_parser('mcap-recover', help='rewrite a truncated MCAP into a complete one',
+                       description='Copy every complete message of a truncated or unfinished '
+                                   'MCAP (e.g. a recorder killed mid-run) into a new, indexed '
+                                   'file with its summary (spindle-sim mcap-recover --help).',
+                       add_help=False)
+    p.set_defaults(func=None)
+    return parser
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ['mcap-recover']:           # its own parser, in the I/O layer
+        from ..io.recover import mcap_recover_main
+        return mcap_recover_main(argv[1:], prog=f'{PROG} mcap-recover')
+    parser = _parser()
+    args = parser.parse_args(argv)
+    from ..clitools import error_text
+    try:
+        return args.func(args)
+    except ValueError as e:
+        print(f'{PROG} {args.command}: error: {error_text(e)}', file=sys.stderr)
+        return 2
+    except OSError as e:                   # unwritable output, missing file, full disk
+        print(f'{PROG} {args.command}: error: {error_text(e)}', file=sys.stderr)
+        return 1
+
+
+__all__ = ['main']

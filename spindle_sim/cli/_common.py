@@ -1,0 +1,143 @@
+"""Shared flags and helpers of the ``spindle-sim`` subcommands.
+
+Only argparse and the standard library at import time: building the parser must stay fast, so
+numpy, the core and everything heavy are imported inside the functions that run a command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--config', metavar='YAML', default=None,
+                   help='spindle model data (default: the packaged config/spindle_model.yaml)')
+    json_arg(p)
+
+
+def json_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--json', action='store_true',
+                   help='print a JSON summary on stdout (strict JSON: NaN and inf as null)')
+
+
+def op_args(p, multi=False, speed=True):
+    """Operating point flags; ``speed=False`` for commands that take their speeds elsewhere."""
+    nargs = '+' if multi else None
+    more = ' (one or more)' if multi else ''
+    if speed:
+        p.add_argument('--speed-rpm', type=float, default=[10000.0] if multi else 10000.0,
+                       nargs=nargs, metavar='RPM', help=f'spindle speed{more} (default 10000)')
+    p.add_argument('--clearance-um', type=float, default=[4.0] if multi else 4.0, nargs=nargs,
+                   metavar='UM', help=f'outer-ring clearance fit C_0{more} (default 4)')
+    p.add_argument('--interference-um', type=float, default=[10.0] if multi else 10.0,
+                   nargs=nargs, metavar='UM',
+                   help=f'inner-ring interference fit{more} (default 10)')
+    p.add_argument('--unbalance-gmm', type=float, default=None, nargs=nargs, metavar='GMM',
+                   help=f'rotor unbalance{more} (default from config: 20 g mm)')
+    p.add_argument('--preload-n', type=float, default=None, metavar='N',
+                   help='axial preload (default from config: 450 N)')
+
+
+def run_args(p, duration=1.0, transient=0.2):
+    p.add_argument('--duration-s', type=float, default=duration, metavar='S',
+                   help=f'simulated time, up to 3600 s (default {duration:g})')
+    p.add_argument('--transient-s', type=float, default=None, metavar='S',
+                   help=f'time discarded before the analysis (default {transient:g} s, at '
+                        'most half the duration)')
+    p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
+                   help='RK4 step = vibrometer sample period, 1e-7 to 1e-3 s (default 1e-5)')
+    start_arg(p)
+
+
+def start_arg(p):
+    p.add_argument('--start', choices=('equilibrium', 'centre'), default='equilibrium',
+                   help='initial state: static equilibrium (default) or every mass at its bore '
+                        'centre')
+
+
+def sweep_args(p, revs=300, skip=200, parallel=True):
+    """Per-case flags of the Poincare commands; ``parallel`` adds --threads / --no-progress."""
+    p.add_argument('--revs', type=int, default=revs, help=f'revolutions per case ({revs})')
+    p.add_argument('--transient-revs', type=int, default=skip,
+                   help=f'revolutions discarded before the section ({skip})')
+    p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
+                   help='RK4 step, 1e-7 to 1e-3 s (1e-5)')
+    start_arg(p)
+    if parallel:
+        threads_arg(p)
+        p.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+
+def threads_arg(p):
+    p.add_argument('--threads', type=int, default=None,
+                   help='worker threads (default: all cores)')
+
+
+def out_args(p, data=True):
+    p.add_argument('--output', metavar='PNG', default=None, help='draw the figure to this PNG')
+    if data:
+        p.add_argument('--data', metavar='FILE', default=None,
+                       help='write the data as .csv or .npz')
+
+
+def model_from(args):
+    from ..core.params import load_model, with_inputs
+    model = load_model(args.config)
+    unb = getattr(args, 'unbalance_gmm', None)
+    if isinstance(unb, list):
+        unb = unb[0]
+    return with_inputs(model, unbalance_gmm=unb, preload_n=getattr(args, 'preload_n', None))
+
+
+def um(v):
+    v = float(v)
+    return None if v != v else round(v * 1e6, 6)      # NaN (a diverged case) -> null
+
+
+def write_data(path, columns: dict):
+    """Columns {name: 1-D array} to .csv or .npz."""
+    from pathlib import Path
+
+    import numpy as np
+    p = Path(path)
+    if p.suffix not in ('.npz', '.csv'):
+        raise ValueError(f'--data {path}: allowed endings .csv or .npz')
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if p.suffix == '.npz':
+        np.savez_compressed(p, **columns)
+    else:
+        names = list(columns)
+        np.savetxt(p, np.column_stack([columns[n] for n in names]), delimiter=',',
+                   header=','.join(names), comments='', fmt='%.10g')
+    return str(p)
+
+
+def finish(args, out, text_lines):
+    if args.json:
+        from ..clitools import print_json
+        print_json(out)
+    else:
+        print('\n'.join(text_lines))
+    return 0
+
+
+def progress(total, enabled, desc):
+    if not enabled:
+        return None, lambda n: None
+    from tqdm import tqdm
+    bar = tqdm(total=total, desc=desc, unit='case', file=sys.stderr)
+    state = {'n': 0}
+
+    def update(n):
+        bar.update(n - state['n'])
+        state['n'] = n
+    return bar, update
+
+
+def check_threads(args):
+    if args.threads is not None:
+        import numba
+
+        from ..core.params import check_range
+        check_range('threads', args.threads, 1, numba.config.NUMBA_NUM_THREADS, '')

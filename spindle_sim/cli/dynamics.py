@@ -1,0 +1,402 @@
+"""Dynamics subcommands: simulate, spectrum, orbit, poincare, bifurcation, fitmap."""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import (check_threads, finish, model_args, model_from, op_args, out_args,
+                      progress, run_args, sweep_args, um, write_data)
+
+
+def add_parsers(sub) -> None:
+    for name, func, hlp in (
+            ('simulate', cmd_simulate, 'integrate one operating point; time series'),
+            ('spectrum', cmd_spectrum, 'amplitude spectrum with 1X/2X read off exactly'),
+            ('orbit', cmd_orbit, 'axis orbit, peak-to-peak, maximum amplitude')):
+        p = sub.add_parser(name, help=hlp, description=hlp + ' (paper Sec. 3.2-3.3).')
+        model_args(p)
+        op_args(p)
+        run_args(p)
+        out_args(p)
+        if name == 'simulate':
+            p.add_argument('--out', metavar='MCAP', default=None,
+                           help="record the node's topics to this MCAP (rosbag2 format) "
+                                'instead, headless, no ROS runtime needed (not with '
+                                '--transient-s, --data or --output)')
+            p.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default=None,
+                           help='chunk compression of the --out recording (default none)')
+            p.add_argument('--ideal-vibrometer', action='store_true',
+                           help='with --out: record the true displacement (no runout, noise, '
+                                'filter)')
+        if name == 'spectrum':
+            p.add_argument('--window', choices=('hann', 'flattop', 'boxcar'), default='hann',
+                           help='FFT window (default hann)')
+            p.add_argument('--fmax-hz', type=float, default=None, metavar='HZ',
+                           help='with --output: highest frequency drawn (default 1000)')
+        p.set_defaults(func=func)
+    p = sub.add_parser('poincare', help='phase trajectory, Poincare section, motion class',
+                       description='Once-per-revolution section after the transient and its '
+                                   'motion class (paper Fig. 10).')
+    model_args(p)
+    op_args(p)
+    sweep_args(p, parallel=False)
+    out_args(p)
+    p.set_defaults(func=cmd_poincare)
+    p = sub.add_parser('bifurcation', help='bifurcation diagram against speed (Figs. 9, 11)',
+                       description='Poincare points after the transient for each speed, '
+                                   'parallel over speeds; every speed starts from its own '
+                                   'static equilibrium (or bore centre with --start centre).')
+    model_args(p)
+    op_args(p, speed=False)
+    p.add_argument('--speed-min-rpm', type=float, default=1000.0, metavar='RPM',
+                   help='lowest speed (default 1000)')
+    p.add_argument('--speed-max-rpm', type=float, default=20000.0, metavar='RPM',
+                   help='highest speed (default 20000)')
+    p.add_argument('--speeds', type=int, default=400,
+                   help='number of speeds, evenly spaced from min to max (400)')
+    sweep_args(p)
+    out_args(p)
+    p.set_defaults(func=cmd_bifurcation)
+    p = sub.add_parser('fitmap', help='maximum amplitude against clearance and interference '
+                                      '(Figs. 17-19)',
+                       description='Every combination of the given speeds, clearances, '
+                                   'interferences and unbalances, in parallel.')
+    model_args(p)
+    op_args(p, multi=True)
+    sweep_args(p)
+    out_args(p)
+    p.set_defaults(func=cmd_fitmap)
+
+
+def _steady(args):
+    from ..core.analysis import steady_run
+    from ..core.params import validate_inputs, validate_run
+    model = model_from(args)
+    op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
+    transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
+    return model, op, steady_run(model, op, duration=args.duration_s, transient=transient,
+                                 dt=args.step_s, start=args.start)
+
+
+def _summary_json(op, run):
+    s = run.summary
+    out = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
+           'interference_um': um(op.interference),
+           'rotation_frequency_hz': s['rotation_frequency'],
+           'start': None, 'duration_s': None, 'transient_s': run.transient}
+    for k in ('p2p_x', 'p2p_y', 'amplitude_x', 'amplitude_y', 'max_abs_x', 'max_abs_y',
+              'min_x', 'max_x', 'min_y', 'max_y', 'mean_x', 'mean_y', 'range'):
+        out[k + '_um'] = um(s[k])
+    for axis in ('x', 'y'):
+        h = s['harmonics_' + axis]
+        out[f'harmonics_{axis}_um'] = {f'{o:g}X': um(a) for o, a in h.items()}
+    out['natural_frequencies_hz'] = s['natural_frequencies']
+    out['equilibrium_um'] = dict(zip(('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR'),
+                                     map(um, s['equilibrium'])))
+    out['support'] = [{'side': v['side'], 'bearing': v['bearing'],
+                       'K_r_n_per_m': v['K_r'], 'K_b_n_per_m': v['K_b'],
+                       'C_r_ns_per_m': v['C_r'], 'C_b_ns_per_m': v['C_b'],
+                       'effective_clearance_um': um(v['clearance'])} for v in s['support']]
+    return out
+
+
+def _trajectory_columns(run):
+    tr = run.trajectory
+    cols = {'t_s': tr.t}
+    for j, name in enumerate(('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR')):
+        cols[name + '_m'] = tr.states[:, j]
+    return cols
+
+
+def _refuse(args, why, **flags):
+    """ValueError for the first of ``flags`` (attribute -> flag) that was given: it would be
+    ignored."""
+    for attr, flag in flags.items():
+        if getattr(args, attr) not in (None, False):
+            raise ValueError(f'{flag} {why}')
+
+
+def cmd_simulate(args) -> int:
+    from .. import plots
+    if args.out:
+        return _simulate_to_mcap(args)
+    _refuse(args, 'applies only with --out', compression='--compression',
+            ideal_vibrometer='--ideal-vibrometer')
+    model, op, run = _steady(args)
+    out = _summary_json(op, run)
+    out.update(start=args.start, duration_s=args.duration_s)
+    if args.data:
+        out['data'] = write_data(args.data, _trajectory_columns(run))
+    if args.output:
+        tr = run.trajectory
+        fig = plots.plot_time_series(tr.t, {'x_r': tr.position('x_r'), 'y_r': tr.position('y_r')},
+                                     title=f'{op.speed_rpm:g} rpm, C0 {um(op.clearance):g} um, '
+                                           f'dI {um(op.interference):g} um')
+        out['output'] = plots.save(fig, args.output)
+    return finish(args, out, [
+        f'{op.speed_rpm:g} rpm  C0 {um(op.clearance):g} um  dI {um(op.interference):g} um',
+        f'x: p-p {out["p2p_x_um"]:.3f} um  1X {out["harmonics_x_um"]["1X"]:.3f} um',
+        f'y: p-p {out["p2p_y_um"]:.3f} um  1X {out["harmonics_y_um"]["1X"]:.3f} um  '
+        f'min {out["min_y_um"]:.3f} um',
+        'lowest natural frequencies (Hz): '
+        + ', '.join(f'{f:.1f}' for f in out['natural_frequencies_hz'][:3])]
+        + [f'wrote {out[k]}' for k in ('data', 'output') if k in out])
+
+
+def _simulate_to_mcap(args) -> int:
+    from ..core.vibrometer import VibrometerConfig
+    from ..core.params import validate_inputs, validate_run
+    from ..headless import HeadlessSettings, record
+    validate_run(args.duration_s, args.transient_s, args.step_s)
+    _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
+            transient_s='--transient-s', data='--data', output='--output')
+    model = model_from(args)
+    op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
+    vib = VibrometerConfig(sample_rate=1.0 / args.step_s)
+    settings = HeadlessSettings(duration=args.duration_s, dt=args.step_s, start=args.start,
+                                compression=args.compression or 'none',
+                                vibrometer=vib.ideal() if args.ideal_vibrometer else vib)
+    bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
+    try:
+        out = record(model, op, args.out, settings,
+                     progress=(lambda f: update(int(100 * f))) if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    out.update(speed_rpm=round(op.speed_rpm, 6), clearance_um=um(op.clearance),
+               interference_um=um(op.interference), ideal_vibrometer=args.ideal_vibrometer)
+    return finish(args, out, [
+        f'wrote {out["path"]}: {out["simulated_s"]:g} s simulated in {out["wall_s"]:.2f} s '
+        f'({out["real_time_factor"]:.1f}x real time), '
+        + ', '.join(f'{n} {t}' for t, n in out['messages'].items())])
+
+
+def cmd_spectrum(args) -> int:
+    import numpy as np
+
+    from .. import plots
+    from ..core.analysis import amplitude_spectrum
+    from ..core.params import check_range
+    if not args.output:
+        _refuse(args, 'applies only with --output', fmax_hz='--fmax-hz')
+    fmax = 1000.0 if args.fmax_hz is None else check_range('fmax_hz', args.fmax_hz, 1.0, 1e6,
+                                                           'Hz')
+    model, op, run = _steady(args)
+    fs = run.trajectory.sample_rate
+    f, ax_ = amplitude_spectrum(run.signal('x_r'), fs, args.window)
+    _, ay = amplitude_spectrum(run.signal('y_r'), fs, args.window)
+    out = _summary_json(op, run)
+    out.update(start=args.start, duration_s=args.duration_s, window=args.window,
+               resolution_hz=float(f[1]))
+    for axis, a in (('x', ax_), ('y', ay)):
+        i = int(np.argmax(a[1:])) + 1
+        out[f'peak_{axis}'] = {'frequency_hz': float(f[i]), 'amplitude_um': um(a[i])}
+    if args.data:
+        out['data'] = write_data(args.data, {'f_hz': f, 'amp_x_m': ax_, 'amp_y_m': ay})
+    if args.output:
+        fig = plots.plot_spectrum(f, {'x_r': ax_, 'y_r': ay}, f_rot=op.speed / (2 * np.pi),
+                                  fmax=fmax, title=f'{op.speed_rpm:g} rpm spectrum')
+        out['output'] = plots.save(fig, args.output)
+    hx, hy = out['harmonics_x_um'], out['harmonics_y_um']
+    return finish(args, out, [
+        f'rotation {out["rotation_frequency_hz"]:.2f} Hz; window {args.window}, '
+        f'resolution {out["resolution_hz"]:.3f} Hz',
+        '   '.join(f'{k}: x {hx[k]:.3f} y {hy[k]:.3f} um' for k in hx)]
+        + [f'wrote {out[k]}' for k in ('data', 'output') if k in out])
+
+
+def cmd_orbit(args) -> int:
+    from .. import plots
+    model, op, run = _steady(args)
+    out = _summary_json(op, run)
+    out.update(start=args.start, duration_s=args.duration_s)
+    if args.data:
+        out['data'] = write_data(args.data, {'x_r_m': run.signal('x_r'),
+                                              'y_r_m': run.signal('y_r')})
+    if args.output:
+        fig = plots.plot_orbits({'rotor': (run.signal('x_r'), run.signal('y_r'))},
+                                title=f'axis orbit, {op.speed_rpm:g} rpm')
+        out['output'] = plots.save(fig, args.output)
+    return finish(args, out, [
+        f'orbit range {out["range_um"]:.3f} um (p-p x {out["p2p_x_um"]:.3f}, '
+        f'y {out["p2p_y_um"]:.3f}); centre ({out["mean_x_um"]:.3f}, {out["mean_y_um"]:.3f}) um']
+        + [f'wrote {out[k]}' for k in ('data', 'output') if k in out])
+
+
+
+def _sweep_json(result, extra=None):
+    import numpy as np
+
+    from ..core.dynamics import DOF_NAMES
+    rows = []
+    for i, op in enumerate(result.ops):
+        m = result.motions[i]
+        row = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
+               'interference_um': um(op.interference),
+               'status': int(result.status[i]),
+               'motion': m.kind if m else 'diverged', 'unsure': bool(m.unsure) if m else True,
+               'period': m.period if m else None}
+        for d in ('x_r', 'y_r'):
+            j = DOF_NAMES.index(d)
+            row[f'max_abs_{d}_um'] = um(np.max(np.abs(result.extrema[i, :, j])))
+            row[f'p2p_{d}_um'] = um(result.extrema[i, 1, j] - result.extrema[i, 0, j])
+        if extra:
+            row.update(extra(i))
+        rows.append(row)
+    return rows
+
+
+def _check_step(args):
+    from ..core.params import RUN_RANGES, check_range
+    check_range('step_s', args.step_s, *RUN_RANGES['step_s'])
+
+
+def _run_sweep(args, model, ops, desc):
+    from ..core.analysis import sweep
+    _check_step(args)
+    check_threads(args)
+    bar, update = progress(len(ops), not args.no_progress and len(ops) > 1
+                            and sys.stderr.isatty() and not args.json, desc)
+    try:
+        return sweep(model, ops, n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
+                     dt=args.step_s, threads=args.threads,
+                     chunk=max(1, len(ops) // 20) if bar else 0, progress=update)
+    finally:
+        if bar:
+            bar.close()
+
+
+def cmd_poincare(args) -> int:
+    import numpy as np
+
+    from .. import plots
+    from ..core.analysis import sweep
+    from ..core.params import validate_inputs
+    _check_step(args)
+    model = model_from(args)
+    op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
+    res = sweep(model, [op], n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
+                dt=args.step_s, threads=1)
+    pts = res.sections[0]
+    row = _sweep_json(res)[0]
+    row['points_um'] = [[um(a), um(b)] for a, b in pts[:, :2]]
+    row['points_shown'] = len(pts)
+    if args.data:
+        row['data'] = write_data(args.data, {'x_r_m': pts[:, 0], 'y_r_m': pts[:, 1],
+                                              'vx_r_m_s': pts[:, 6], 'vy_r_m_s': pts[:, 7]})
+    if args.output:
+        from ..core.analysis import steady_run
+        period = 2 * np.pi / op.speed
+        run = steady_run(model, op, duration=min(0.5, 40 * period) + 20 * period,
+                         transient=min(0.5, 40 * period), dt=args.step_s, start=args.start)
+        tr = run.trajectory
+        i0 = run.steady
+        fig = plots.plot_phase_poincare(tr.states[i0, 0], tr.states[i0, 6], pts[:, 0],
+                                        pts[:, 6], title=f'{op.speed_rpm:g} rpm: {row["motion"]}')
+        row['output'] = plots.save(fig, args.output)
+    return finish(args, row, [f'{op.speed_rpm:g} rpm: {row["motion"]}'
+                               + (' (unsure)' if row['unsure'] else '')]
+                   + [f'wrote {row[k]}' for k in ('data', 'output') if k in row])
+
+
+def cmd_bifurcation(args) -> int:
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .. import plots
+    from ..core.params import RPM, validate_inputs
+    model = model_from(args)
+    op = validate_inputs(args.speed_min_rpm, args.clearance_um, args.interference_um)
+    validate_inputs(args.speed_max_rpm, args.clearance_um, args.interference_um)
+    if not (args.speed_min_rpm > 0 and args.speed_max_rpm > args.speed_min_rpm
+            and args.speeds >= 2):
+        raise ValueError(f'speed range {args.speed_min_rpm:g} to {args.speed_max_rpm:g} rpm '
+                         f'with {args.speeds} speeds: need 0 < min < max and speeds >= 2')
+    speeds = np.linspace(args.speed_min_rpm, args.speed_max_rpm, args.speeds)
+    ops = [replace(op, speed=float(n) * RPM) for n in speeds]
+    res = _run_sweep(args, model, ops, 'bifurcation')
+    rows = _sweep_json(res)
+    out = {'clearance_um': args.clearance_um, 'interference_um': args.interference_um,
+           'start': args.start, 'sweep': 'independent starts per speed', 'revs': args.revs,
+           'transient_revs': args.transient_revs, 'speeds': rows}
+    if args.data:
+        out['data'] = write_data(args.data, {
+            'speed_rpm': np.repeat(speeds, res.sections.shape[1]),
+            'x_r_m': res.sections[:, :, 0].ravel(), 'y_r_m': res.sections[:, :, 1].ravel()})
+    if args.output:
+        import matplotlib.pyplot as plt
+        fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained', sharex=True)
+        plots.plot_bifurcation(speeds, res.sections[:, :, 1], ax=axes[0],
+                               title=f'C0 {args.clearance_um:g} um, dI {args.interference_um:g} '
+                                     f'um, start {args.start}')
+        plots.plot_curves(speeds, {'x_r': res.max_amplitude('x_r') * 1e6,
+                                   'y_r': res.max_amplitude('y_r') * 1e6},
+                          xlabel='speed (rpm)', ylabel='max |displacement| (um)', ax=axes[1],
+                          marker=None)
+        out['output'] = plots.save(fig, args.output)
+    lines = [f'{r["speed_rpm"]:8.1f} rpm  {r["motion"]:24s}{" (unsure)" if r["unsure"] else ""}'
+             f'  max|y| {r["max_abs_y_r_um"]:.3f} um' for r in rows]
+    return finish(args, out, lines + [f'wrote {out[k]}' for k in ('data', 'output')
+                                       if k in out])
+
+
+def cmd_fitmap(args) -> int:
+    import itertools
+
+    import numpy as np
+
+    from .. import plots
+    from ..core.params import load_model, validate_inputs, with_inputs
+    base = load_model(args.config)
+    unbalances = args.unbalance_gmm or [base.unbalance * 1e6]
+    rows, results = [], {}
+    cases = list(itertools.product(args.speed_rpm, args.clearance_um, args.interference_um))
+    for n, c, i in cases:
+        validate_inputs(n, c, i)
+    for u in unbalances:
+        model = with_inputs(base, unbalance_gmm=u, preload_n=args.preload_n)
+        ops = [validate_inputs(n, c, i) for n, c, i in cases]
+        res = _run_sweep(args, model, ops, f'fitmap {u:g} g mm')
+        results[u] = res
+        rows += _sweep_json(res, extra=lambda k, u=u: {'unbalance_gmm': u})
+    out = {'start': args.start, 'revs': args.revs, 'transient_revs': args.transient_revs,
+           'cases': rows}
+    if args.data:
+        out['data'] = write_data(args.data, {k: np.array([r[k] for r in rows]) for k in (
+            'speed_rpm', 'clearance_um', 'interference_um', 'unbalance_gmm', 'max_abs_x_r_um',
+            'max_abs_y_r_um', 'p2p_x_r_um', 'p2p_y_r_um')})
+    if args.output:
+        import matplotlib.pyplot as plt
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout='constrained')
+        n0 = args.speed_rpm[0]
+        sel = [r for r in rows if r['speed_rpm'] == n0]
+        by_c = {}
+        by_i = {}
+        for r in sel:
+            tag = f'{r["unbalance_gmm"]:g} g mm'
+            by_c.setdefault((r['clearance_um'], tag), []).append(r)
+            by_i.setdefault((r['interference_um'], tag), []).append(r)
+        for (c, tag), rs in sorted(by_c.items()):
+            xs = [r['interference_um'] for r in rs]
+            for d, style in (('x_r', '--'), ('y_r', '-')):
+                axes[0].plot(xs, [r[f'max_abs_{d}_um'] for r in rs], style, marker='o', ms=3,
+                             label=f'C0 {c:g} um {d} {tag}')
+        for (i, tag), rs in sorted(by_i.items()):
+            xs = [r['clearance_um'] for r in rs]
+            for d, style in (('x_r', '--'), ('y_r', '-')):
+                axes[1].plot(xs, [r[f'max_abs_{d}_um'] for r in rs], style, marker='o', ms=3,
+                             label=f'dI {i:g} um {d} {tag}')
+        for ax, xl in ((axes[0], 'interference fit (um)'), (axes[1], 'clearance fit C0 (um)')):
+            ax.set_xlabel(xl)
+            ax.set_ylabel('max |displacement| (um)')
+            ax.set_title(f'{n0:g} rpm')
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6)
+        out['output'] = plots.save(fig, args.output)
+    lines = [f'{r["speed_rpm"]:8.1f} rpm C0 {r["clearance_um"]:5.2f} '
+             f'dI {r["interference_um"]:5.2f} U {r["unbalance_gmm"]:g}: '
+             f'max|x| {r["max_abs_x_r_um"]:.3f} '
+             f'max|y| {r["max_abs_y_r_um"]:.3f} um  {r["motion"]}' for r in rows]
+    return finish(args, out, lines + [f'wrote {out[k]}' for k in ('data', 'output')
+                                       if k in out])
