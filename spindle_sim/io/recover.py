@@ -11,7 +11,6 @@ the output appears under its name only once it is complete (written beside it, t
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import warnings
@@ -122,29 +121,35 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             stopped_at=st.stopped_at, reason=st.reason)
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(prog: str = 'spindle-sim mcap-recover') -> argparse.ArgumentParser:
+    from ..clitools import version_text
     p = argparse.ArgumentParser(
-        prog='spindle-sim mcap-recover',
+        prog=prog,
         description='Rewrite an unfinished or cut-off MCAP recording (e.g. the recorder was '
                     'killed) into a complete, indexed one holding every complete message.')
     p.add_argument('input', metavar='IN', help='the damaged .mcap file (left untouched)')
     p.add_argument('output', metavar='OUT', help='the repaired .mcap file to write')
     p.add_argument('--compression', choices=sorted(COMPRESSIONS), default='none',
                    help='chunk compression of the output (default: none, as rosbag2)')
-    p.add_argument('--json', action='store_true', help='print a JSON summary on stdout')
+    p.add_argument('--json', action='store_true',
+                   help='print a JSON summary on stdout (strict JSON: NaN and inf as null)')
+    p.add_argument('--version', action='version', version=version_text(prog),
+                   help='print the version and exit')
     return p
 
 
-def mcap_recover_main(argv: list[str] | None = None) -> int:
+def mcap_recover_main(argv: list[str] | None = None,
+                      prog: str = 'spindle-sim mcap-recover') -> int:
     """Command line of :func:`recover`; 0 on success, 1 if the input or output is unusable."""
-    args = _parser().parse_args(argv)
+    from ..clitools import error_text, print_json
+    args = _parser(prog).parse_args(argv)
     try:
         res = recover(args.input, args.output, compression=args.compression)
     except (McapFormatError, RecordingError, ValueError, OSError) as exc:
-        print(f'mcap-recover: error: {exc}', file=sys.stderr)
+        print(f'{prog}: error: {error_text(exc)}', file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(res.as_dict(), indent=2, sort_keys=True))
+        print_json(res.as_dict(), indent=2, sort_keys=True)
     else:
         state = ('complete' if res.source_complete else
                  f'cut off at byte {res.stopped_at} of {res.source_size} ({res.reason})')
