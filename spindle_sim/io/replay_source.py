@@ -70,9 +70,18 @@ class RecordingSource:
                 meta = chans[topic].metadata if topic in chans else {}
                 rel, dur, depth = _qos_from_metadata(meta)
                 self.topics[topic] = TopicInfo(topic, type_name, rel, dur, depth)
+            stats = r.statistics if self.wanted is None else None
         if not self.topics:
             raise ValueError(f'{self.path}: no topics to replay'
                              + (f' among {sorted(self.wanted)}' if self.wanted else ''))
+        self._extent = ((None, None) if not stats else
+                        (int(stats['message_count']),
+                         (stats['message_end_time'] - stats['message_start_time']) * 1e-9))
+
+    def extent(self) -> tuple[int | None, float | None]:
+        """(messages, recorded seconds) from the file's statistics; None where unknown (a topic
+        subset, or a file without a summary)."""
+        return self._extent
 
     def items(self) -> Iterator[Item]:
         with BagReader(self.path) as r:
@@ -93,6 +102,11 @@ class MeasuredSource:
                                           'best_effort', 'volatile', 5),
             CLOCK_TOPIC: TopicInfo(CLOCK_TOPIC, 'rosgraph_msgs/msg/Clock', 'reliable',
                                    'volatile', 1)}
+
+    def extent(self) -> tuple[int | None, float | None]:
+        """(messages, seconds): a displacement block and a /clock per block."""
+        n = self.series.time.size
+        return 2 * -(-n // self.block), float(self.series.time[-1] - self.series.time[0])
 
     def items(self) -> Iterator[Item]:
         s = self.series

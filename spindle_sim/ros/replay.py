@@ -50,8 +50,8 @@ class ReplayNode(Node):
     def __init__(self, source, rate: float = 1.0, loop: bool = False, *, context=None,
                  node_name: str = 'spindle_replay'):
         super().__init__(node_name, context=context)
-        if not rate > 0:
-            raise ValueError(f'rate={rate!r} must be > 0')
+        if not 0 < rate < float('inf'):
+            raise ValueError(f'rate={rate:g} must be a finite number > 0')
         self.source, self.rate, self.loop = source, float(rate), loop
         self.pubs = {t: self.create_publisher(message_class(i.type), t, qos_of(i))
                      for t, i in source.topics.items()}
@@ -93,36 +93,82 @@ class ReplayNode(Node):
             self._thread.join(timeout=2.0)
 
 
+DESCRIPTION = """\
+Republish a recording (MCAP) or a measured record (CSV) on the live node's topics, with the
+original timing, a rate factor and looping, publishing /clock. A recording's messages go out
+byte for byte on publishers with each channel's recorded QoS; a measured record becomes
+/vibrometer/displacement blocks and /clock. ROS arguments go after --ros-args."""
+
+MEASURED_ONLY = 'applies only to measured records (a .csv, or an .mcap with --measured)'
+
+
 def _parser():
-    p = argparse.ArgumentParser(prog='spindle_replay', description=__doc__.split('\n\n')[0])
+    from ..clitools import version_text
+    p = argparse.ArgumentParser(prog='spindle_replay', description=DESCRIPTION)
     p.add_argument('file', help='a recording (.mcap) or a measured record (.csv)')
-    p.add_argument('--rate', type=float, default=1.0, help='playback rate factor (default 1)')
+    p.add_argument('--rate', type=float, default=1.0,
+                   help='playback rate factor, 0.001 to 1000 (default 1: recorded timing)')
     p.add_argument('--loop', action='store_true', help='start again at the end')
-    p.add_argument('--topics', nargs='+', default=None, help='replay only these topics')
+    p.add_argument('--topics', nargs='+', default=None, metavar='TOPIC',
+                   help='replay only these topics of a recording (default: all)')
     p.add_argument('--measured', action='store_true',
                    help='treat an .mcap as a measured record (float array / stamped vector)')
-    p.add_argument('--block-samples', type=int, default=1000,
-                   help='samples per displacement block for measured records (1000)')
-    p.add_argument('--unit', default=None)
-    p.add_argument('--scale-um-per-v', type=float, default=None)
-    p.add_argument('--topic', default=None, help='measured topic in an .mcap')
+    p.add_argument('--block-samples', type=int, default=None, metavar='N',
+                   help='samples per displacement block for measured records (default 1000)')
+    p.add_argument('--unit', default=None,
+                   help='displacement unit of a measured record if the file does not say '
+                        '(m, mm, um, nm, V or mV with --scale-um-per-v)')
+    p.add_argument('--scale-um-per-v', type=float, default=None, metavar='UM_PER_V',
+                   help='vibrometer scale of a measured record in volts')
+    p.add_argument('--topic', default=None,
+                   help='measured topic in an .mcap given with --measured (default: found)')
+    p.add_argument('--version', action='version', version=version_text('spindle_replay'),
+                   help='print the version and exit')
     return p
 
 
+def _check(args) -> None:
+    """ValueError for a bad rate or a measured-record flag given for a recording."""
+    from ..core.params import check_range
+    check_range('rate', args.rate, 1e-3, 1e3, 'x')
+    if str(args.file).endswith('.mcap') and not args.measured:
+        for attr, flag in (('block_samples', '--block-samples'), ('unit', '--unit'),
+                           ('scale_um_per_v', '--scale-um-per-v'), ('topic', '--topic')):
+            if getattr(args, attr) is not None:
+                raise ValueError(f'{flag} {MEASURED_ONLY}')
+
+
+def describe(path, source, rate: float, loop: bool) -> str:
+    """The start-up line: what is replayed, how many messages, at what rate."""
+    n, span = source.extent()
+    count = 'messages' if n is None else f'{n} messages'
+    over = '' if span is None else f' over {span:.3f} s'
+    return (f'replaying {path}: {count} on {len(source.topics)} topics '
+            f'({", ".join(sorted(source.topics))}){over} at rate {rate:g}x'
+            + (', looping' if loop else ''))
+
+
 def main(argv=None) -> int:
+    from ..clitools import error_text
     argv = sys.argv if argv is None else argv
     args = _parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     opts = {k: getattr(args, k) for k in ('unit', 'scale_um_per_v', 'topic')
             if getattr(args, k) is not None}
     try:
-        source = open_source(args.file, args.topics, args.block_samples, args.measured, **opts)
-    except (ValueError, OSError) as exc:
-        print(f'spindle_replay: error: {exc}', file=sys.stderr)
+        _check(args)
+        source = open_source(args.file, args.topics, args.block_samples or 1000, args.measured,
+                             **opts)
+    except ValueError as exc:
+        print(f'spindle_replay: error: {error_text(exc)}', file=sys.stderr)
         return 2
+    except OSError as exc:                      # missing or unreadable file
+        print(f'spindle_replay: error: {error_text(exc)}', file=sys.stderr)
+        return 1
     rclpy.init(args=argv)
     node = None
     try:
         node = ReplayNode(source, args.rate, args.loop)
+        node.get_logger().info(describe(args.file, source, args.rate, args.loop))
         node.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -132,7 +178,7 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     except ValueError as exc:
-        print(f'spindle_replay: error: {exc}', file=sys.stderr)
+        print(f'spindle_replay: error: {error_text(exc)}', file=sys.stderr)
         return 2
     finally:
         if node is not None:
