@@ -13,7 +13,6 @@ import sys
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-import yaml
 
 RPM = 2.0 * math.pi / 60.0          # rad/s per rpm
 UM = 1e-6                           # m per um
@@ -172,10 +171,17 @@ INPUT_RANGES = {
 
 
 def _shown(value) -> str:
-    """A value as the user typed it: numbers with :g (no ``np.float64(...)``), others repr."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool) or hasattr(value, 'dtype'):
+    """A value for an error message: plain Python numbers (never ``np.float64(...)``)."""
+    if isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, int) or type(value).__name__.startswith(('int', 'uint')):
         try:
-            return f'{float(value):g}'
+            return str(int(value))
+        except (TypeError, ValueError):
+            pass
+    if isinstance(value, float) or hasattr(value, 'dtype'):
+        try:
+            return repr(float(value))
         except (TypeError, ValueError):
             pass
     return repr(value)
@@ -221,14 +227,14 @@ def validate_run(duration_s, transient_s=None, step_s=1e-5, speed_rpm=None) -> f
     d = check_range('duration_s', duration_s, *RUN_RANGES['duration_s'])
     dt = check_range('step_s', step_s, *RUN_RANGES['step_s'])
     if dt > d:
-        raise ValueError(f'step_s={dt:g} is outside the allowed range {RUN_RANGES["step_s"][0]:g} '
+        raise ValueError(f'step_s={dt!r} is outside the allowed range {RUN_RANGES["step_s"][0]:g} '
                          f'to duration_s={d:g} s')
     if transient_s is None:
         t = min(0.2, 0.5 * d)
     else:
         t = check_range('transient_s', transient_s, 0.0, d, 's')
         if t >= d:
-            raise ValueError(f'transient_s={t:g} is outside the allowed range 0 to below '
+            raise ValueError(f'transient_s={t!r} is outside the allowed range 0 to below '
                              f'duration_s={d:g} s')
     if speed_rpm is not None:
         n = check_range('speed_rpm', speed_rpm)
@@ -289,14 +295,30 @@ def _bearing(name: str, d: dict) -> Bearing:
 
 
 def load_model(path: str | os.PathLike | None = None) -> SpindleModel:
-    """Read spindle_model.yaml (default: the packaged config) into a validated SpindleModel."""
+    """Read spindle_model.yaml (default: the packaged config) into a validated SpindleModel.
+
+    OSError for a missing file; ValueError naming the file for bad YAML or a missing entry.
+    """
+    import yaml                       # here, so that importing the validators stays cheap
     path = Path(path) if path else config_dir() / 'spindle_model.yaml'
     with open(path, encoding='utf-8') as f:
-        cfg = yaml.safe_load(f)
+        try:
+            cfg = yaml.safe_load(f)
+        except yaml.YAMLError as e:
+            raise ValueError(f'{path}: not valid YAML: {" ".join(str(e).split())}') from None
+    try:
+        model = _model(cfg)
+    except (KeyError, TypeError, AttributeError, ValueError) as e:
+        raise ValueError(f'{path}: missing or malformed entry {e}') from None
+    validate_model(model)
+    return model
+
+
+def _model(cfg: dict) -> SpindleModel:
     mats = {k: _material(k, v) for k, v in cfg['materials'].items()}
     brgs = {k: _bearing(k, v) for k, v in cfg['bearings'].items()}
     s, t = cfg['spindle'], cfg['temperatures']
-    model = SpindleModel(
+    return SpindleModel(
         ring_material=mats[s['ring_material']], ball_material=mats[s['ball_material']],
         shaft_material=mats[s['shaft_material']], pedestal_material=mats[s['pedestal_material']],
         front=brgs[s['front_bearing']], rear=brgs[s['rear_bearing']],
@@ -318,8 +340,6 @@ def load_model(path: str | os.PathLike | None = None) -> SpindleModel:
             outer_ring=float(t['outer_ring']), inner_ring=float(t['inner_ring']),
             ball=float(t['ball']), shaft=float(t['shaft'])),
     )
-    validate_model(model)
-    return model
 
 
 _POSITIVE = ('rotor_mass', 'outer_ring_mass_left', 'outer_ring_mass_right', 'preload', 'gravity',
