@@ -10,10 +10,10 @@ import time
 from pathlib import Path
 
 from . import grid as gr
-from . import recommend as rc
 
-# runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser imports no numba or dask
-# (the runner does; test_cli checks the two agree)
+# recommend.METRICS and runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser
+# imports neither numpy nor numba (test_cli_hygiene checks they agree)
+METRICS = ('max_x', 'max_y', 'max_xy', 'p2p', '1x')
 DEFAULT_BATCH_SECONDS = 4.0
 
 DESCRIPTION = """\
@@ -74,7 +74,7 @@ def add_parser(subparsers):
     r.add_argument('--no-progress', action='store_true', help='no progress bar')
     r.add_argument('--no-plots', action='store_true', help='table and summary only')
     w = p.add_argument_group('recommendation')
-    w.add_argument('--metric', choices=tuple(rc.METRICS), default='max_x',
+    w.add_argument('--metric', choices=METRICS, default='max_x',
                    help='amplitude the window is chosen on (max_x: maximum |x_r|, as the paper)')
     w.add_argument('--window-clearance-um', type=float, default=2.0, metavar='UM',
                    help="width of the clearance window (2, as the paper's 4-6 um)")
@@ -113,6 +113,7 @@ def _count_done(grid, store) -> int:
 def cmd_fit_design(args) -> int:
     from ..clitools import dumps
     from ..core.params import check_range, load_model, with_inputs
+    from . import recommend as rc
     from .runner import run_design
     from .store import ResultStore, fingerprint
     model = with_inputs(load_model(args.config), unbalance_gmm=args.unbalance_gmm,
@@ -157,6 +158,7 @@ def cmd_fit_design(args) -> int:
 
 def summarize(grid, store, settings, stats, args, out) -> dict:
     """Table, maps, recommendation and PNGs of a finished run; the JSON summary."""
+    from . import recommend as rc
     from .store import write_table
     rows = store.table(grid)
     files = [write_table(out / 'fit_design.csv', rows)]
