@@ -47,7 +47,8 @@ def main() -> int:
     print(f'python -c pass                : median {m_base:.3f} s of {args.runs} '
           f'(min {min(t_base):.3f}, max {max(t_base):.3f})')
     print(f'spindle-sim {args.command:18s}: median {m_cli:.3f} s of {args.runs} '
-          f'(min {min(t_cli):.3f}, max {max(t_cli):.3f})')
+          f'(min {min(t_cli):.3f}, max {max(t_cli):.3f})'
+          + ('  [target <= 0.5 s]' if args.command == '--help' else ''))
     print(f'difference {m_cli - m_base:.3f} s; ratio {m_cli / m_base:.1f}x the bare interpreter')
     return 0
 

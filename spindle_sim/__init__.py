@@ -26,6 +26,7 @@ module                         responsibility
 ``figures``                    every paper-figure analogue and the paper-vs-model table
 ``measured``                   ``analyze`` / ``compare`` of recorded and measured files
 ``cli``                        ``spindle-sim`` subcommands, ``main(argv) -> int``
+``clitools``                   strict ``--json`` output (NaN as null), one-line error text
 =============================  ==========================================================
 """
 
