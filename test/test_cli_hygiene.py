@@ -18,7 +18,7 @@ from spindle_sim.cli import _parser, main
 from spindle_sim.clitools import dumps, finite
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ('dask', 'distributed', 'scipy.signal', 'numba', 'matplotlib')
+HEAVY = ('dask', 'distributed', 'scipy', 'numba', 'matplotlib', 'numpy', 'yaml')
 
 
 def _env():
@@ -52,10 +52,11 @@ print(','.join(m for m in {HEAVY!r} if m in sys.modules))
     assert out.stdout.strip() == ''
 
 
-def test_design_cli_batch_default_is_the_runners():
+def test_design_cli_constants_are_the_runners_and_recommends():
     from spindle_sim.design import cli as dcli
-    from spindle_sim.design import runner
+    from spindle_sim.design import recommend, runner
     assert dcli.DEFAULT_BATCH_SECONDS == runner.DEFAULT_BATCH_SECONDS
+    assert dcli.METRICS == tuple(recommend.METRICS)
 
 
 # --- 2. help text on every option ----------------------------------------------------------
@@ -252,13 +253,13 @@ def test_json_output_of_a_nan_case_is_strict(monkeypatch, capsys):
 
 # --- 8. run-time flags: one validator on both simulate paths ---------------------------------
 BAD_RUNS = [
-    (['--step-s', '0'], 'step_s=0 is outside the allowed range 1e-07 to 0.001 s'),
+    (['--step-s', '0'], 'step_s=0.0 is outside the allowed range 1e-07 to 0.001 s'),
     (['--step-s', 'nan'], 'step_s=nan is outside the allowed range'),
     (['--duration-s', 'inf'], 'duration_s=inf is outside the allowed range 1e-06 to 3600 s'),
-    (['--duration-s', '-1'], 'duration_s=-1 is outside the allowed range 1e-06 to 3600 s'),
-    (['--transient-s', '-1'], 'transient_s=-1 is outside the allowed range 0 to 1 s'),
+    (['--duration-s', '-1'], 'duration_s=-1.0 is outside the allowed range 1e-06 to 3600 s'),
+    (['--transient-s', '-1'], 'transient_s=-1.0 is outside the allowed range 0 to 1 s'),
     (['--transient-s', 'nan'], 'transient_s=nan is outside the allowed range 0 to 1 s'),
-    (['--transient-s', '1'], 'transient_s=1 is outside the allowed range 0 to below '
+    (['--transient-s', '1'], 'transient_s=1.0 is outside the allowed range 0 to below '
                              'duration_s=1 s'),
 ]
 
@@ -306,7 +307,7 @@ def test_validate_run():
     (['fit-design', '--tolerance', 'inf'], '--tolerance=inf'),
     (['fit-design', '--preload-n', 'nan'], 'preload_n=nan is outside'),
     (['analyze', 'X.csv', '--t-start-s', 'nan'], 't_start_s=nan is outside'),
-    (['analyze', 'X.csv', '--duration-s', '-1'], 'duration_s=-1 is outside'),
+    (['analyze', 'X.csv', '--duration-s', '-1'], 'duration_s=-1.0 is outside'),
 ])
 def test_other_non_finite_or_negative_flags_are_refused(argv, message, tmp_path, capsys):
     csv = tmp_path / 'X.csv'
@@ -318,3 +319,39 @@ def test_other_non_finite_or_negative_flags_are_refused(argv, message, tmp_path,
     err = capsys.readouterr().err
     assert err.startswith(f'spindle-sim {argv[0]}: error: ') and message in err
     assert err.count('\n') == 1 and 'np.float64' not in err
+
+
+# --- 7. spindle_replay says what it replays ---------------------------------------------------
+def test_replay_start_up_line(tmp_path):
+    pytest.importorskip('rclpy')
+    from test_replay import BLOCKS, _recording
+    path = tmp_path / 'rec.mcap'
+    _recording(path)
+    code = ('import sys; from spindle_sim.ros.replay import main; '
+            'sys.exit(main(["spindle_replay", sys.argv[1], "--rate", "50"]))')
+    out = subprocess.run([sys.executable, '-c', code, str(path)], capture_output=True,
+                         text=True, env=_env(), timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert (f'replaying {path}: {2 * BLOCKS} messages on 2 topics (/clock, '
+            '/vibrometer/displacement) over 0.200 s at rate 50x') in out.stderr
+
+
+def test_check_range_shows_numpy_values_as_numbers():
+    from spindle_sim.core.params import check_range
+    with pytest.raises(ValueError) as e:
+        check_range('speed_rpm', np.float64(30000.0))
+    assert str(e.value) == 'speed_rpm=30000.0 is outside the allowed range 0 to 24000 rpm'
+    with pytest.raises(ValueError, match=r'^threads=99 is outside the allowed range 1 to 8$'):
+        check_range('threads', np.int64(99), 1, 8, '')
+
+
+def test_a_broken_config_is_one_line(tmp_path, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('spindle: [1, 2\n')
+    empty = tmp_path / 'empty.yaml'
+    empty.write_text('materials: {}\n')
+    for path, what in ((bad, 'not valid YAML'), (empty, 'missing or malformed entry')):
+        assert main(['stiffness', '--config', str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f'spindle-sim stiffness: error: {path}: {what}')
+        assert err.count('\n') == 1
