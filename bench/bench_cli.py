@@ -2,8 +2,8 @@
 
 Each command runs as a fresh subprocess of this interpreter (same venv), ``--runs`` times
 alternately; prints the median wall time of each, their difference and their ratio. The
-worktree's code is imported (this folder's parent goes first on PYTHONPATH). Prints the
-figures; asserts nothing about time (the target, issue 9, is <= 0.5 s for --help).
+checkout's code is imported: the commands run in this folder's parent, which also goes first on
+PYTHONPATH. Prints the figures; asserts nothing about time (issue 9's target: <= 0.5 s).
 
     .venv/bin/python bench/bench_cli.py [--runs 5] [--command 'fit-design --help']
 """
@@ -23,7 +23,7 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 
 def wall(argv: list[str], env: dict) -> float:
     t0 = time.perf_counter()
-    subprocess.run(argv, env=env, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(argv, env=env, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
 
 
