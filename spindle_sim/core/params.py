@@ -13,7 +13,6 @@ import sys
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-import yaml
 
 RPM = 2.0 * math.pi / 60.0          # rad/s per rpm
 UM = 1e-6                           # m per um
@@ -171,23 +170,80 @@ INPUT_RANGES = {
 }
 
 
+def _shown(value) -> str:
+    """A value for an error message: plain Python numbers (never ``np.float64(...)``)."""
+    if isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, int) or type(value).__name__.startswith(('int', 'uint')):
+        try:
+            return str(int(value))
+        except (TypeError, ValueError):
+            pass
+    if isinstance(value, float) or hasattr(value, 'dtype'):
+        try:
+            return repr(float(value))
+        except (TypeError, ValueError):
+            pass
+    return repr(value)
+
+
 def check_range(name: str, value, low: float | None = None, high: float | None = None,
                 unit: str | None = None) -> float:
-    """Return ``value`` as float or raise ValueError naming it, its value and its range."""
+    """Return ``value`` as float or raise ValueError naming it, its value and its range.
+
+    NaN and +-inf are refused whatever the range.
+    """
     if name in INPUT_RANGES:
         lo, hi, u, _ = INPUT_RANGES[name]
         low = lo if low is None else low
         high = hi if high is None else high
         unit = u if unit is None else unit
+    rng = (f'{-math.inf if low is None else low:g} to {math.inf if high is None else high:g} '
+           f'{unit or ""}').rstrip()
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f'{name}={value!r} is not a number; allowed range '
-                         f'{low:g} to {high:g} {unit or ""}'.rstrip()) from None
+        raise ValueError(f'{name}={_shown(value)} is not a number; allowed range {rng}') from None
     if not math.isfinite(v) or (low is not None and v < low) or (high is not None and v > high):
-        raise ValueError(f'{name}={value!r} is outside the allowed range '
-                         f'{low:g} to {high:g} {unit or ""}'.rstrip())
+        raise ValueError(f'{name}={_shown(value)} is outside the allowed range {rng}')
     return v
+
+
+# name -> (low, high, unit) of the run settings (simulated time and RK4 step).
+RUN_RANGES = {
+    'duration_s': (1e-6, 3600.0, 's'),
+    'step_s': (1e-7, 1e-3, 's'),
+}
+
+
+def validate_run(duration_s, transient_s=None, step_s=1e-5, speed_rpm=None) -> float:
+    """The one check of a run's time settings; returns the transient (s) to discard.
+
+    ``duration_s`` and ``step_s`` within :data:`RUN_RANGES` (finite; the step no longer than the
+    run); ``transient_s`` in [0, duration_s), default min(0.2 s, half the duration). With
+    ``speed_rpm`` (the run is analysed) at least two revolutions must remain after the transient
+    (0.5X needs them). Raises ValueError naming the parameter, its value and the allowed range.
+    """
+    d = check_range('duration_s', duration_s, *RUN_RANGES['duration_s'])
+    dt = check_range('step_s', step_s, *RUN_RANGES['step_s'])
+    if dt > d:
+        raise ValueError(f'step_s={dt!r} is outside the allowed range {RUN_RANGES["step_s"][0]:g} '
+                         f'to duration_s={d:g} s')
+    if transient_s is None:
+        t = min(0.2, 0.5 * d)
+    else:
+        t = check_range('transient_s', transient_s, 0.0, d, 's')
+        if t >= d:
+            raise ValueError(f'transient_s={t!r} is outside the allowed range 0 to below '
+                             f'duration_s={d:g} s')
+    if speed_rpm is not None:
+        n = check_range('speed_rpm', speed_rpm)
+        need = 2 * 60.0 / n if n > 0 else 0.0       # 0.5X: two revolutions
+        if d - t < need:
+            raise ValueError(f'duration_s={d:g} with transient_s={t:g} leaves {d - t:g} s to '
+                             f'analyse: at {n:g} rpm at least {need:g} s (two revolutions, for '
+                             '0.5X) are needed')
+    return t
 
 
 def validate_inputs(speed_rpm, clearance_um, interference_um) -> OperatingPoint:
@@ -239,14 +295,30 @@ def _bearing(name: str, d: dict) -> Bearing:
 
 
 def load_model(path: str | os.PathLike | None = None) -> SpindleModel:
-    """Read spindle_model.yaml (default: the packaged config) into a validated SpindleModel."""
+    """Read spindle_model.yaml (default: the packaged config) into a validated SpindleModel.
+
+    OSError for a missing file; ValueError naming the file for bad YAML or a missing entry.
+    """
+    import yaml                       # here, so that importing the validators stays cheap
     path = Path(path) if path else config_dir() / 'spindle_model.yaml'
     with open(path, encoding='utf-8') as f:
-        cfg = yaml.safe_load(f)
+        try:
+            cfg = yaml.safe_load(f)
+        except yaml.YAMLError as e:
+            raise ValueError(f'{path}: not valid YAML: {" ".join(str(e).split())}') from None
+    try:
+        model = _model(cfg)
+    except (KeyError, TypeError, AttributeError, ValueError) as e:
+        raise ValueError(f'{path}: missing or malformed entry {e}') from None
+    validate_model(model)
+    return model
+
+
+def _model(cfg: dict) -> SpindleModel:
     mats = {k: _material(k, v) for k, v in cfg['materials'].items()}
     brgs = {k: _bearing(k, v) for k, v in cfg['bearings'].items()}
     s, t = cfg['spindle'], cfg['temperatures']
-    model = SpindleModel(
+    return SpindleModel(
         ring_material=mats[s['ring_material']], ball_material=mats[s['ball_material']],
         shaft_material=mats[s['shaft_material']], pedestal_material=mats[s['pedestal_material']],
         front=brgs[s['front_bearing']], rear=brgs[s['rear_bearing']],
@@ -268,8 +340,6 @@ def load_model(path: str | os.PathLike | None = None) -> SpindleModel:
             outer_ring=float(t['outer_ring']), inner_ring=float(t['inner_ring']),
             ball=float(t['ball']), shaft=float(t['shaft'])),
     )
-    validate_model(model)
-    return model
 
 
 _POSITIVE = ('rotor_mass', 'outer_ring_mass_left', 'outer_ring_mass_right', 'preload', 'gravity',
