@@ -147,10 +147,10 @@ def test_clearance_30_to_4_um_ramps_in_without_divergence(model):
     sink = Collect()
     sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, sink, Log())
     sim.apply({'clearance_um': 30.0})
-    sim.run(int(3 * FS))
+    sim.run(int(5 * FS))
     assert sim.integ.applied['clearance_um'] == 30.0
     sim.apply({'clearance_um': 4.0})
-    sim.run(int(3 * FS))
+    sim.run(int(5 * FS))
     assert sim.integ.applied['clearance_um'] == 4.0
     assert sim.integ.divergences == 0
     assert sim.integ.info['supports']['left']['clearance'] < 5e-6
@@ -224,6 +224,3 @@ def test_headless_values_refuse_bad_steps_and_durations(model):
     for d in (math.inf, math.nan, 0.0, -1.0, 1e9):
         with pytest.raises(ValueError, match='duration_s'):
             H.samples_for(values, d)
-    for tr in (-1.0, math.nan, 2.0):
-        with pytest.raises(ValueError, match='transient_s'):
-            H.transient_for(values, 1.0, tr)

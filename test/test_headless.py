@@ -10,7 +10,10 @@ import yaml
 from spindle_sim.cli import main
 from spindle_sim.core import dynamics as dy
 from spindle_sim.core.params import validate_inputs
-from spindle_sim.headless import QOS, TYPES
+from spindle_sim.interface import TOPICS
+
+TYPES = {t.absolute: t.type for t in TOPICS}
+QOS = {t.absolute: t.qos for t in TOPICS}
 
 
 def test_headless_file_matches_the_model_and_the_node_layout(tmp_path, capsys, model):

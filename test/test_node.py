@@ -21,7 +21,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from rcl_interfaces.srv import (DescribeParameters, GetParameters, ListParameters,
+                                 SetParameters)
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -213,8 +214,10 @@ def test_node_and_headless_give_identical_samples(ctx, tmp_path):
     finally:
         stop(node, lis, ex)
     head = tmp_path / 'headless.mcap'
+    params = tmp_path / 'params.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    vibrometer:\n      seed: 7\n')
     assert main(['simulate', '--speed-rpm', '9000', '--clearance-um', '5', '--interference-um',
-                 '8', '--vibrometer-seed', '7', '--duration-s', '1.5', '--out', str(head),
+                 '8', '--params-file', str(params), '--duration-s', '1.5', '--out', str(head),
                  '--json']) == 0
     ns_a, xy_a, _ = recorded(path)
     ns_b, xy_b, _ = recorded(head)
@@ -428,6 +431,7 @@ def test_installed_executable_parameter_services_and_sigint(ctx, tmp_path):
         setp = lis.create_client(SetParameters, '/spindle_sim/set_parameters')
         getp = lis.create_client(GetParameters, '/spindle_sim/get_parameters')
         desc = lis.create_client(DescribeParameters, '/spindle_sim/describe_parameters')
+        lisp = lis.create_client(ListParameters, '/spindle_sim/list_parameters')
         assert setp.wait_for_service(timeout_sec=10.0)
         assert getp.wait_for_service(timeout_sec=10.0) and desc.wait_for_service(10.0)
         # the params file and -p both took effect
@@ -439,9 +443,9 @@ def test_installed_executable_parameter_services_and_sigint(ctx, tmp_path):
             param_msg('clearance_um', -1.0), param_msg('vibrometer.noise_enabled', False)]))
         ok, high, neg, vib = res.results
         assert ok.successful and vib.successful
-        assert not high.successful
-        assert high.reason == 'speed_rpm=30000.0 is outside the allowed range 0 to 24000 rpm'
-        assert not neg.successful and neg.reason.startswith('clearance_um=-1.0 is outside')
+        assert not high.successful                       # rclpy's range check
+        assert 'speed_rpm' in high.reason and '24000' in high.reason
+        assert not neg.successful and 'clearance_um' in neg.reason
         got = call(ex, getp, GetParameters.Request(names=['speed_rpm']))
         assert got.values[0].double_value == 7000.0
         d = call(ex, desc, DescribeParameters.Request(names=['speed_rpm', 'sample_rate_hz']))
@@ -454,6 +458,18 @@ def test_installed_executable_parameter_services_and_sigint(ctx, tmp_path):
         assert np.all(np.diff(ns) == NS)
         spin_until(ex, lambda: any(float(x.get('speed_rpm', 0)) == pytest.approx(7000.0)
                                    for x in lis.diags), 15.0, 'the ramp to 7000 rpm')
+        # ros2 param dump, then ros2 param load of it: every parameter the node lists is
+        # settable to its own value (read-only ones are refused by rclpy, as for any node)
+        names = list(call(ex, lisp, ListParameters.Request()).result.names)
+        assert 'use_sim_time' in names and set(S.SPEC) <= set(names)
+        vals = call(ex, getp, GetParameters.Request(names=names)).values
+        ro = [d.read_only for d in call(ex, desc, DescribeParameters.Request(
+            names=names)).descriptors]
+        res = call(ex, setp, SetParameters.Request(parameters=[
+            ParameterMsg(name=n, value=v) for n, v, r in zip(names, vals, ro) if not r]))
+        bad = [(n, r.reason) for n, r in zip([n for n, x in zip(names, ro) if not x],
+                                             res.results) if not r.successful]
+        assert not bad, bad
     finally:
         lis.destroy_node()
         ex.shutdown(timeout_sec=1.0)
@@ -467,7 +483,8 @@ def test_bad_start_parameter_exits_with_the_reason(tmp_path):
     rc = proc.wait(timeout=30.0)
     err = (tmp_path / 'node.err').read_text()
     assert rc == 2
-    assert 'clearance_um=40.0 is outside the allowed range 0 to 30 um' in err
+    assert 'clearance_um' in err and '40.0' in err and '30.0' in err, err
+    assert 'Traceback' not in err
 
 
 # --- colcon ------------------------------------------------------------------------------------

@@ -58,8 +58,8 @@ from spindle_sim.engine.simulation import Simulation
 model = load_model()
 with tempfile.TemporaryDirectory() as d, contextlib.redirect_stdout(io.StringIO()):
     base = ['simulate', '--speed-rpm', '8000', '--clearance-um', '3', '--interference-um', '6',
-            '--duration-s', '0.05', '--transient-s', '0.01', '--json']
-    assert cli.main(base) == 0
+            '--duration-s', '0.05', '--json']
+    assert cli.main(base + ['--transient-s', '0.01']) == 0
     assert cli.main(base + ['--out', os.path.join(d, 'r.mcap')]) == 0
 analysis.bifurcation(model, validate_inputs(9000, 3, 8), [9000, 9500, 11000], n_rev=20,
                      n_skip=1)

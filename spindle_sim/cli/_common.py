@@ -96,21 +96,13 @@ def um(v):
 
 
 def write_data(path, columns: dict):
-    """Columns {name: 1-D array} to .csv or .npz."""
-    from pathlib import Path
-
-    import numpy as np
-    p = Path(path)
-    if p.suffix not in ('.npz', '.csv'):
-        raise ValueError(f'--data {path}: allowed endings .csv or .npz')
-    p.parent.mkdir(parents=True, exist_ok=True)
-    if p.suffix == '.npz':
-        np.savez_compressed(p, **columns)
-    else:
-        names = list(columns)
-        np.savetxt(p, np.column_stack([columns[n] for n in names]), delimiter=',',
-                   header=','.join(names), comments='', fmt='%.10g')
-    return str(p)
+    """Columns {name: 1-D array} to .csv, .npy or .npz (:class:`~spindle_sim.io.columns.
+    ColumnWriter`, the format ``simulate --data`` streams)."""
+    from ..io.columns import ColumnWriter
+    names = list(columns)
+    w = ColumnWriter(path, names, len(columns[names[0]]))
+    w.write([columns[n] for n in names])
+    return w.close()
 
 
 def finish(args, out, text_lines):

@@ -25,6 +25,10 @@ def add_parsers(sub) -> None:
                                 '--transient-s, --data or --output)')
             p.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default=None,
                            help='chunk compression of the --out recording (default none)')
+            p.add_argument('--params-file', metavar='YAML', default=None,
+                           help="the node's parameters (a ros__parameters file such as "
+                                'config/spindle_sim.yaml: vibrometer, seed, spectrum, ...); '
+                                'the operating-point flags still apply')
             p.add_argument('--ideal-vibrometer', action='store_true',
                            help='with --out: record the true displacement (no runout, noise, '
                                 'filter)')
@@ -84,6 +88,14 @@ def _summary_json(op, run):
            'interference_um': um(op.interference),
            'rotation_frequency_hz': s['rotation_frequency'],
            'start': None, 'duration_s': None, 'transient_s': run.transient}
+    out.update(_summary_fields(s))
+    return out
+
+
+def _summary_fields(s):
+    """Orbit, harmonics, natural frequencies, equilibrium, supports of a summary (SI) in the
+    units of --json."""
+    out = {}
     for k in ('p2p_x', 'p2p_y', 'amplitude_x', 'amplitude_y', 'max_abs_x', 'max_abs_y',
               'min_x', 'max_x', 'min_y', 'max_y', 'mean_x', 'mean_y', 'range'):
         out[k + '_um'] = um(s[k])
@@ -100,14 +112,6 @@ def _summary_json(op, run):
     return out
 
 
-def _trajectory_columns(run):
-    tr = run.trajectory
-    cols = {'t_s': tr.t}
-    for j, name in enumerate(('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR')):
-        cols[name + '_m'] = tr.states[:, j]
-    return cols
-
-
 def _refuse(args, why, **flags):
     """ValueError for the first of ``flags`` (attribute -> flag) that was given: it would be
     ignored."""
@@ -116,25 +120,59 @@ def _refuse(args, why, **flags):
             raise ValueError(f'{flag} {why}')
 
 
+def _engine_values(args, model):
+    """The node's parameter values for this run: --params-file (a ros__parameters YAML such as
+    config/spindle_sim.yaml), then the operating-point flags; validated as the node does."""
+    from ..engine import headless as H
+    base = H.params_file_values(args.params_file) if args.params_file else {}
+    base.update(speed_rpm=float(args.speed_rpm), clearance_um=float(args.clearance_um),
+                interference_um=float(args.interference_um), start=args.start)
+    if args.unbalance_gmm is not None:
+        base['unbalance_gmm'] = float(args.unbalance_gmm)
+    if args.preload_n is not None:
+        base['preload_n'] = float(args.preload_n)
+    if getattr(args, 'compression', None):
+        base['record_compression'] = args.compression
+    return H.values_for(model, step_s=args.step_s,
+                        ideal_vibrometer=getattr(args, 'ideal_vibrometer', False), **base)
+
+
 def cmd_simulate(args) -> int:
-    from .. import plots
+    """Through the engine the node runs, chunk by chunk: memory does not grow with the
+    duration; --data is written as it goes."""
+    from ..core.params import load_model, validate_run
+    from ..engine import headless as H
     if args.out:
         return _simulate_to_mcap(args)
     _refuse(args, 'applies only with --out', compression='--compression',
             ideal_vibrometer='--ideal-vibrometer')
-    model, op, run = _steady(args)
-    out = _summary_json(op, run)
-    out.update(start=args.start, duration_s=args.duration_s)
-    if args.data:
-        out['data'] = write_data(args.data, _trajectory_columns(run))
+    transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
+    model = load_model(args.config)
+    values = _engine_values(args, model)
+    bar, update = progress(100, sys.stderr.isatty() and not args.json, 'simulating')
+    try:
+        s = H.steady(model, values, args.duration_s, transient, data=args.data,
+                     plot_points=20000 if args.output else 0,
+                     progress=(lambda f: update(int(100 * f))) if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    op_rpm, c, i = values['speed_rpm'], values['clearance_um'], values['interference_um']
+    out = {'speed_rpm': op_rpm, 'clearance_um': c, 'interference_um': i,
+           'rotation_frequency_hz': s['rotation_frequency'], 'start': args.start,
+           'duration_s': args.duration_s, 'transient_s': transient, 'rotor_model': 'lumped'}
+    out.update(_summary_fields(s))
+    out['divergences'] = s['divergences']
+    if s['data']:
+        out['data'] = s['data']
     if args.output:
-        tr = run.trajectory
-        fig = plots.plot_time_series(tr.t, {'x_r': tr.position('x_r'), 'y_r': tr.position('y_r')},
-                                     title=f'{op.speed_rpm:g} rpm, C0 {um(op.clearance):g} um, '
-                                           f'dI {um(op.interference):g} um')
+        from .. import plots
+        t, xy = s['plot']
+        fig = plots.plot_time_series(t, {'x_r': xy[:, 0], 'y_r': xy[:, 1]},
+                                     title=f'{op_rpm:g} rpm, C0 {c:g} um, dI {i:g} um')
         out['output'] = plots.save(fig, args.output)
     return finish(args, out, [
-        f'{op.speed_rpm:g} rpm  C0 {um(op.clearance):g} um  dI {um(op.interference):g} um',
+        f'{op_rpm:g} rpm  C0 {c:g} um  dI {i:g} um',
         f'x: p-p {out["p2p_x_um"]:.3f} um  1X {out["harmonics_x_um"]["1X"]:.3f} um',
         f'y: p-p {out["p2p_y_um"]:.3f} um  1X {out["harmonics_y_um"]["1X"]:.3f} um  '
         f'min {out["min_y_um"]:.3f} um',
@@ -144,27 +182,24 @@ def cmd_simulate(args) -> int:
 
 
 def _simulate_to_mcap(args) -> int:
-    from ..core.vibrometer import VibrometerConfig
-    from ..core.params import validate_inputs, validate_run
-    from ..headless import HeadlessSettings, record
+    from ..core.params import load_model, validate_run
+    from ..engine import headless as H
     validate_run(args.duration_s, args.transient_s, args.step_s)
     _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
             transient_s='--transient-s', data='--data', output='--output')
-    model = model_from(args)
-    op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
-    vib = VibrometerConfig(sample_rate=1.0 / args.step_s)
-    settings = HeadlessSettings(duration=args.duration_s, dt=args.step_s, start=args.start,
-                                compression=args.compression or 'none',
-                                vibrometer=vib.ideal() if args.ideal_vibrometer else vib)
+    model = load_model(args.config)
+    values = _engine_values(args, model)
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
     try:
-        out = record(model, op, args.out, settings,
-                     progress=(lambda f: update(int(100 * f))) if bar else None)
+        out = H.record(model, values, args.out, args.duration_s,
+                       compression=values['record_compression'],
+                       progress=(lambda f: update(int(100 * f))) if bar else None)
     finally:
         if bar:
             bar.close()
-    out.update(speed_rpm=round(op.speed_rpm, 6), clearance_um=um(op.clearance),
-               interference_um=um(op.interference), ideal_vibrometer=args.ideal_vibrometer)
+    out.update(speed_rpm=values['speed_rpm'], clearance_um=values['clearance_um'],
+               interference_um=values['interference_um'],
+               ideal_vibrometer=args.ideal_vibrometer, rotor_model='lumped')
     return finish(args, out, [
         f'wrote {out["path"]}: {out["simulated_s"]:g} s simulated in {out["wall_s"]:.2f} s '
         f'({out["real_time_factor"]:.1f}x real time), '

@@ -10,14 +10,13 @@ chunk by chunk.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
 import numpy as np
 
 from ..core.analysis import HarmonicFit, OrbitExtent
-from ..core.params import check_range
+from ..core.params import RUN_RANGES, check_range
 from ..core.rotor import rotor_model
 from ..interface import TOPICS
 from . import settings as S
@@ -69,8 +68,8 @@ def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
 
 
 def samples_for(values: dict, duration_s: float) -> int:
-    """Samples of ``duration_s`` (validated: positive, finite, at most 3600 s)."""
-    d = check_range('duration_s', duration_s, 1e-6, 3600.0, 's')
+    """Samples of ``duration_s`` (validated as every run's: positive, finite, <= 3600 s)."""
+    d = check_range('duration_s', duration_s, *RUN_RANGES['duration_s'])
     n = int(round(d * values['sample_rate_hz']))
     if n < 1:
         raise ValueError(f'duration_s={duration_s!r} is shorter than one sample')
@@ -96,11 +95,40 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
             'messages': {TOPIC_NAMES[k]: n for k, n in sink.counts.items()}}
 
 
+def params_file_values(path) -> dict:
+    """The parameters of a ROS 2 params file (``/**:`` or ``spindle_sim:`` with
+    ``ros__parameters``, nested names joined by '.'); ValueError naming unknown ones."""
+    import yaml
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    params = {}
+    for node in doc.values() if isinstance(doc, dict) else ():
+        if isinstance(node, dict) and isinstance(node.get('ros__parameters'), dict):
+            params.update(node['ros__parameters'])
+    if not params:
+        raise ValueError(f'params_file={str(path)!r}: no ros__parameters in it')
+
+    def flat(d, prefix=''):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from flat(v, f'{prefix}{k}.')
+            else:
+                yield f'{prefix}{k}', v
+    out = dict(flat(params))
+    unknown = sorted(set(out) - set(S.SPEC) - {'use_sim_time'})
+    if unknown:
+        raise ValueError(f'params_file={str(path)!r}: not parameters of spindle_sim: '
+                         f'{", ".join(unknown)}')
+    out.pop('use_sim_time', None)
+    return out
+
+
 def steady(model, values: dict, duration_s: float, transient_s: float, data: str | None = None,
-           progress=None, rotor=None, log=None) -> dict:
+           progress=None, rotor=None, log=None, plot_points: int = 0) -> dict:
     """Simulate and analyse the probe's true motion after ``transient_s``, chunk by chunk:
     orbit extent, harmonics (0.5X-3X), natural frequencies, equilibrium, supports (SI);
-    every state written to ``data`` (.csv / .npy / .npz) as it comes."""
+    every state written to ``data`` (.csv / .npy / .npz) as it comes; about ``plot_points``
+    evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2))."""
     from ..io.columns import ColumnWriter
     rotor = rotor or rotor_model()
     total = samples_for(values, duration_s)
@@ -112,6 +140,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     ext = OrbitExtent()
     names = ['t_s'] + [f'{n}_m' for n in rotor.dof_names]
     writer = ColumnWriter(data, names, total) if data else None
+    stride = max(1, total // plot_points) if plot_points else 0
+    kept_t, kept = [], []
     done = 0
     try:
         while done < total:
@@ -122,9 +152,13 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
             if a < n:
                 ext.add(xy[a:])
                 fit.add(xy[a:])
+            t = np.arange(done + 1, done + n + 1) / fs
             if writer:
-                writer.write([np.arange(done + 1, done + n + 1) / fs,
-                              *blk.states[:, :rotor.n_dof].T])
+                writer.write([t, *blk.states[:, :rotor.n_dof].T])
+            if stride:
+                sel = (np.arange(done, done + n) % stride) == 0
+                kept_t.append(t[sel])
+                kept.append(xy[sel])
             done += n
             if progress:
                 progress(done / total)
@@ -145,24 +179,12 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     if integ.divergences:
         summary['last_divergence'] = integ.last_divergence
     summary['data'] = path
+    if stride:
+        summary['plot'] = (np.concatenate(kept_t), np.concatenate(kept))
     return summary
-
-
-def transient_for(values: dict, duration_s: float, transient_s: float | None) -> float:
-    """The transient to discard: default min(0.2 s, half the duration); validated so that at
-    least two revolutions (for 0.5X) remain."""
-    d = check_range('duration_s', duration_s, 1e-6, 3600.0, 's')
-    tr = min(0.2, 0.5 * d) if transient_s is None else transient_s
-    tr = check_range('transient_s', tr, 0.0, d, 's')
-    n = values['speed_rpm']
-    need = 2 * 60.0 / n if n > 0 else math.inf
-    if d - tr < need:
-        raise ValueError(f'duration_s={d:g} with transient_s={tr:g} leaves {d - tr:g} s to '
-                         f'analyse: at {n:g} rpm at least {need:g} s (two revolutions, for '
-                         '0.5X) are needed')
-    return tr
 
 
 TOPIC_NAMES = {t.key: t.absolute for t in TOPICS}
 
-__all__ = ['values_for', 'samples_for', 'record', 'steady', 'transient_for', 'StderrLog']
+__all__ = ['values_for', 'samples_for', 'record', 'steady', 'params_file_values',
+           'StderrLog']

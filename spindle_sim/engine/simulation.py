@@ -134,7 +134,7 @@ class Simulation:
     def report(self, wall: float | None = None, problems=(), extra=()):
         """(level, message, values) of /diagnostics now (``wall``: monotonic time, for the
         real-time factor since the last report)."""
-        return self.reporter.report(self.snapshot(), self.integ.values | self.meas.values,
+        return self.reporter.report(self.snapshot(), dict(self.integ.values),
                                     self.reference, self.fs, wall, problems, extra)
 
     def diagnostics_message(self, level, message, values) -> tuple:
