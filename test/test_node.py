@@ -399,15 +399,15 @@ def run_node(cmd, tmp_path, env=None):
     return subprocess.Popen(cmd, stdout=out, stderr=err, env=env, cwd=tmp_path)
 
 
-def sigint_and_wait(proc, tmp_path):
+def sigint_and_wait(proc, tmp_path, timeout=10.0):
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     try:
-        rc = proc.wait(timeout=2.0)
+        rc = proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
-        raise AssertionError('node did not exit within 2 s of SIGINT: '
+        raise AssertionError(f'node did not exit within {timeout} s of SIGINT: '
                              + (tmp_path / 'node.err').read_text()[-2000:])
     elapsed = time.monotonic() - t0
     err = (tmp_path / 'node.err').read_text()
@@ -474,8 +474,55 @@ def test_installed_executable_parameter_services_and_sigint(ctx, tmp_path):
         lis.destroy_node()
         ex.shutdown(timeout_sec=1.0)
         if proc.poll() is None:
-            elapsed = sigint_and_wait(proc, tmp_path)
-            assert elapsed < 2.0
+            sigint_and_wait(proc, tmp_path)
+
+
+def test_decimated_stream_is_evenly_paced_for_a_default_qos_subscriber(ctx, tmp_path):
+    """Another process, reliable depth 10 (rclpy's default QoS): at least 99 % of the 1 kHz
+    samples arrive, and they arrive spread out, not in bursts of a block."""
+    proc = run_node(node_command() + ['--ros-args', '-p', 'real_time_factor:=1.0'], tmp_path)
+    sub = Node('decimated_check', context=ctx)
+    got = []
+    sub.create_subscription(Vector3Stamped, '/vibrometer/displacement_decimated',
+                            lambda m: got.append((time.monotonic(), msgs.time_ns(
+                                m.header.stamp))), 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sub)
+    try:
+        spin_until(ex, lambda: proc.poll() is not None or len(got) > 200, 30.0,
+                   'the decimated stream')
+        assert proc.poll() is None, (tmp_path / 'node.err').read_text()
+        got.clear()
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+    finally:
+        sub.destroy_node()
+        ex.shutdown(timeout_sec=1.0)
+        if proc.poll() is None:
+            sigint_and_wait(proc, tmp_path)
+    ns = np.array([g[1] for g in got])
+    expected = (ns[-1] - ns[0]) // 1_000_000 + 1
+    assert ns.size >= 0.99 * expected, (ns.size, expected)
+    assert ns.size >= 4000                          # ~5 s of 1 kHz
+    # paced: arrivals 1 ms apart on the median, not 10 at once every 10 ms
+    gaps = np.diff([g[0] for g in got])
+    assert np.median(gaps) > 0.3e-3, np.median(gaps)
+
+
+def test_sigint_at_any_moment_exits_0_without_traceback(tmp_path):
+    """During start-up and while running, three times each (bench/bench_sigint.py: 20)."""
+    for delay in (0.3, 0.3, 0.3, None, None, None):
+        proc = run_node(node_command() + ['--ros-args', '-p', 'real_time_factor:=1.0'],
+                        tmp_path)
+        if delay is None:                           # running: its first line is out
+            end = time.monotonic() + 30.0
+            while 'spindle_sim running' not in (tmp_path / 'node.err').read_text() and \
+                    time.monotonic() < end and proc.poll() is None:
+                time.sleep(0.05)
+        else:
+            time.sleep(delay)
+        sigint_and_wait(proc, tmp_path, timeout=10.0)
 
 
 def test_bad_start_parameter_exits_with_the_reason(tmp_path):

@@ -3,7 +3,8 @@ and the sweeps use, with the argument types they use (else their first call comp
 
 Checked in a fresh interpreter with an empty cache of its own (NUMBA_CACHE_DIR, as after an
 install; ~15-40 s): after warmup every cached kernel has compiled a signature, and the real paths
-run afterwards (the engine's threads as the node runs them, ``spindle-sim simulate`` with and without ``--out``, a
+run afterwards (the engine's threads as the node runs them, ``spindle-sim simulate`` with and
+without ``--out``, a
 bifurcation sweep, a fit-design batch) add none.
 """
 
@@ -11,8 +12,6 @@ import os
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -232,5 +232,5 @@ IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
                     for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
                               'clipping')}
 
-__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'record_topics', 'RECORDABLE', 'model_for',
-           'vibrometer_config', 'IDEAL_VIBROMETER']
+__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'record_topics', 'RECORDABLE',
+           'model_for', 'vibrometer_config', 'IDEAL_VIBROMETER']

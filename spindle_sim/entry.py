@@ -1,0 +1,35 @@
+"""Console-script entry points that are quiet about a stop signal from their first moment.
+
+A SIGINT or SIGTERM while a program is still importing rclpy, numba and the model would
+otherwise end it with a KeyboardInterrupt traceback (or a silent -15). Until the program's own
+handling takes over, these handlers make such a stop a plain exit: 0 for the node, which stops
+when asked, 130 / 143 for the command-line tools (the shell's convention for a stopped run).
+"""
+
+import signal
+import sys
+
+
+def _quiet(code_for):
+    def handler(signum, frame):
+        raise SystemExit(code_for(signum))
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, handler)
+
+
+def node() -> int:
+    """``spindle_node``: exit 0 on SIGINT / SIGTERM at any moment."""
+    _quiet(lambda signum: 0)
+    from .ros.node import main
+    return main()
+
+
+def replay() -> int:
+    """``spindle_replay``."""
+    _quiet(lambda signum: 0)
+    from .ros.replay import main
+    return main()
+
+
+if __name__ == '__main__':
+    sys.exit(node())
