@@ -6,11 +6,14 @@ handling takes over, these handlers make such a stop a plain exit: 0 for the nod
 when asked, 130 / 143 for the command-line tools (the shell's convention for a stopped run).
 """
 
+import faulthandler
 import signal
 import sys
 
 
 def _quiet(code_for):
+    # a hung process can be asked where it is: kill -USR1 PID prints every thread's stack
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     def handler(signum, frame):
         raise SystemExit(code_for(signum))
     for s in (signal.SIGINT, signal.SIGTERM):

@@ -224,3 +224,19 @@ def test_headless_values_refuse_bad_steps_and_durations(model):
     for d in (math.inf, math.nan, 0.0, -1.0, 1e9):
         with pytest.raises(ValueError, match='duration_s'):
             H.samples_for(values, d)
+
+
+def test_a_first_start_says_it_is_compiling_before_it_does(model, monkeypatch):
+    rotor = rotor_model()
+    said = []
+
+    class Said(Log):
+        def info(self, text):
+            said.append(text)
+    monkeypatch.setattr(type(rotor), 'integrator_cached', lambda self: False)
+    Simulation(dict(S.defaults(), real_time_factor=0.0), model, Collect(), Said(), rotor)
+    assert said and said[0].startswith('compiling the integrator, first start only')
+    said.clear()
+    monkeypatch.setattr(type(rotor), 'integrator_cached', lambda self: True)
+    Simulation(dict(S.defaults(), real_time_factor=0.0), model, Collect(), Said(), rotor)
+    assert not any(s.startswith('compiling the integrator, first') for s in said)

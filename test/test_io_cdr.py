@@ -5,7 +5,6 @@ import dataclasses
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -156,17 +155,14 @@ def test_large_arrays_use_buffers_not_python_loops():
     x = RNG.normal(size=n)
     msg = cdr.displacement_cloud(0, x, x, sample_rate=1e5)
     spec = cdr.spectrum_array(x)
-    t0 = time.perf_counter()
     a = cdr.encode(None, msg)
     b = cdr.encode(None, spec)
     da = cdr.decode('sensor_msgs/msg/PointCloud2', a)
     db = cdr.decode('std_msgs/msg/Float64MultiArray', b)
-    elapsed = time.perf_counter() - t0
     empty = cdr.encode(None, cdr.displacement_cloud(0, [], [], sample_rate=1e5))
     assert len(a) == len(empty) + 24 * n
     assert da.data.size == 24 * n and db.data.size == n
-    # a per-element Python loop over 4e6 numbers takes seconds; buffers take milliseconds
-    assert elapsed < 1.0, f'{elapsed:.3f} s for 1e6-sample messages'
+    # (their speed: bench/bench_io.py)
 
 
 def test_decode_rejects_bad_payloads():

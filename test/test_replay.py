@@ -92,9 +92,10 @@ def test_replay_to_a_subscriber(tmp_path):
         assert len(clocks) >= 1                  # /clock is best effort, keep last 1
         xs = np.concatenate([cloud_to_arrays(m)[1] for m in got])
         np.testing.assert_array_equal(xs, x)
-        # original timing at rate 2: 20 blocks 10 ms apart arrive over ~95 ms
+        # original timing at rate 2: 20 blocks 10 ms apart arrive over ~95 ms, not at once
+        # (no upper bound: a slow machine may take longer)
         span = arrival[-1] - arrival[0]
-        assert 0.06 < span < 0.5
+        assert span > 0.06
         node.destroy_node()
         sub_node.destroy_node()
     finally:

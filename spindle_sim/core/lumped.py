@@ -106,6 +106,10 @@ class LumpedRotor(RotorModel):
         return _rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                                 stride)
 
+    def integrator_cached(self) -> bool | None:
+        from .rotor import kernel_cached
+        return kernel_cached(_rk4_block_nogil)
+
     def good_rows(self, steps: int, stride: int) -> int:
         return ((steps - 1) // dyn.CHECK) * dyn.CHECK // stride
 

@@ -111,6 +111,11 @@ class RotorModel(abc.ABC):
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         """(N, 2) displacement (x, y), m, at ``station`` for states (N, n_state)."""
 
+    def integrator_cached(self) -> bool | None:
+        """Whether the compiled integrator is in numba's cache (None: cannot tell): a first
+        start compiles it, ~10-40 s."""
+        return None
+
     @abc.abstractmethod
     def orbit_size(self, extrema: np.ndarray) -> float:
         """The orbit's extent at the probe (m) from a case's position extrema (2, n_dof)."""
@@ -129,6 +134,15 @@ class RotorModel(abc.ABC):
     @abc.abstractmethod
     def supports(self, system) -> dict:
         """{side: {'K_r', 'K_b', 'C_r', 'C_b', 'clearance'}} in SI, for diagnostics."""
+
+
+def kernel_cached(dispatcher) -> bool | None:
+    """Whether numba's on-disk cache holds an index for a ``cache=True`` kernel."""
+    import os
+    try:
+        return os.path.exists(dispatcher._cache._cache_file._index_path)    # numba internals
+    except AttributeError:                              # another numba: cannot tell
+        return None
 
 
 _MODELS = {}

@@ -171,6 +171,9 @@ class Simulation:
     # -- threads -----------------------------------------------------------------------------
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the integrator now, not in the first block."""
+        if self.rotor.integrator_cached() is False:
+            self.log.info('compiling the integrator, first start only (~30 s; make setup or '
+                          'python -m spindle_sim.warmup does it ahead)')
         t0 = time.perf_counter()
         self.rotor.integrate(self.integ.y.copy(), 1.0 / self.fs, 0, 0.0, self.integ.omega, 0.0,
                              self.integ.system, np.empty((0, self.rotor.n_state)), 1)

@@ -1,0 +1,88 @@
+"""``spindle-sim simulate --duration-s 60``: wall time and peak memory against the bare kernel.
+
+In one run, on this machine: (1) the compiled RK4 kernel alone integrating the same 60 s at the
+same operating point (no output kept), (2) ``spindle-sim simulate`` (the engine: analysis
+chunk by chunk), (3) the same with ``--data run.npy`` (every state written as it goes) and
+(4) ``simulate --out run.mcap`` (the node's recording). Each CLI run is a fresh process; its
+peak RSS is the child's own ru_maxrss (os.wait4). Targets: (2) at least half the
+kernel's speed (time ratio <= 2), peak RSS < 200 MB for any duration.
+
+    .venv/bin/python bench/bench_simulate.py [--duration-s 60]
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+OP = ['--speed-rpm', '10000', '--clearance-um', '4', '--interference-um', '10']
+
+
+def kernel_seconds(duration: float) -> float:
+    import numpy as np
+
+    from spindle_sim.core import dynamics as dyn
+    from spindle_sim.core.params import load_model, validate_inputs
+    system = dyn.build_system(load_model(), validate_inputs(10000, 4, 10))
+    y = np.concatenate([dyn.static_equilibrium(system), np.zeros(dyn.NDOF)])
+    out = np.empty((0, dyn.NSTATE))
+    dyn.rk4_block(y.copy(), 1e-5, 10, 0.0, system.speed, 0.0, *system.kernel_args, out, 0)
+    t0 = time.perf_counter()
+    dyn.rk4_block(y, 1e-5, int(round(duration / 1e-5)), 0.0, system.speed, 0.0,
+                  *system.kernel_args, out, 0)
+    return time.perf_counter() - t0
+
+
+def cli(args) -> tuple:
+    """(wall s, peak RSS MB) of one ``spindle-sim`` run in a fresh process."""
+    exe = Path(sys.executable).parent / 'spindle-sim'
+    cmd = [str(exe)] if exe.exists() else [sys.executable, '-m', 'spindle_sim.cli']
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd + args, env=env, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)           # this child's own rusage
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f'{" ".join(args)}: exit {proc.returncode}')
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--duration-s', type=float, default=60.0, help='simulated time (60)')
+    a = p.parse_args(argv)
+    d = a.duration_s
+    with tempfile.TemporaryDirectory() as tmp:
+        startup, _ = cli(['simulate', *OP, '--duration-s', '0.05', '--json'])
+        kern = kernel_seconds(d)
+        plain, rss_plain = cli(['simulate', *OP, '--duration-s', str(d), '--json'])
+        data, rss_data = cli(['simulate', *OP, '--duration-s', str(d), '--json', '--data',
+                              os.path.join(tmp, 'run.npy')])
+        size = os.path.getsize(os.path.join(tmp, 'run.npy')) / 1e6
+        rec, rss_rec = cli(['simulate', *OP, '--duration-s', str(d), '--json', '--out',
+                            os.path.join(tmp, 'run.mcap')])
+    print(f'spindle-sim simulate, {d:g} s at 10000 rpm, 100 kHz ({os.cpu_count()} cores)')
+    print(f'  bare RK4 kernel (in process)          {kern:7.2f} s  ({d / kern:5.1f}x real time)')
+    print(f'  process start + 0.05 s (fixed cost)   {startup:7.2f} s')
+    ratio = plain / kern
+    print(f'  simulate (engine, analysis)           {plain:7.2f} s  ratio to the kernel '
+          f'{ratio:4.2f} (target <= 2: {"ok" if ratio <= 2 else "MISSED"}; without the fixed '
+          f'start {(plain - startup) / kern:4.2f}), peak RSS {rss_plain:5.0f} MB')
+    print(f'  simulate --data run.npy               {data:7.2f} s  ratio {data / kern:4.2f}, '
+          f'peak RSS {rss_data:5.0f} MB, file {size:.0f} MB')
+    print(f'  simulate --out run.mcap               {rec:7.2f} s  ratio {rec / kern:4.2f}, '
+          f'peak RSS {rss_rec:5.0f} MB')
+    ok = max(rss_plain, rss_data, rss_rec) < 200
+    print(f'  peak RSS target < 200 MB: {"ok" if ok else "MISSED"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
