@@ -34,6 +34,18 @@ def _random_states(system, rng, n=20):
         yield y
 
 
+def test_index_constants_match_p_names(system):
+    """I_<NAME> is the place of entry <name> in P_NAMES (and in P), one constant per entry,
+    plain ints (numba freezes those as compile-time constants)."""
+    consts = {k: v for k, v in vars(dy).items() if k.startswith('I_')}
+    assert consts == {'I_' + name.upper(): i for i, name in enumerate(dy.P_NAMES)}
+    assert all(type(v) is int for v in consts.values())
+    assert dy.P == {name: i for i, name in enumerate(dy.P_NAMES)}
+    assert len(system.params) == len(dy.P_NAMES)
+    for name in dy.P_NAMES:
+        assert system.params[consts['I_' + name.upper()]] == system.get(name)
+
+
 def test_compiled_rhs_matches_reference(system):
     rng = np.random.default_rng(1)
     out = np.empty(12)

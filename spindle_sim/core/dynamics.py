@@ -14,6 +14,18 @@ printed stiffness-times-velocity terms are read as stiffness times displacement)
 
 Integration: fixed-step classical RK4, compiled with numba (``cache=True``) into preallocated
 arrays; :func:`rhs_reference` is a plain-Python copy of the right-hand side for tests.
+
+Packed parameters: the kernels take the system as one float64 vector ``p``
+(``RotorSystem.params``) whose entries are named by ``P_NAMES``, in that order. Code indexes it
+only through this module's integer constants ``I_<NAME>``, NAME being the entry's name in upper
+case: ``p[I_K_RL]`` is K_rL, ``p[I_SMAX_R]`` is smax_R (outside compiled code also by name, with
+``P[name]`` or ``RotorSystem.get(name)``); never by a bare number. The constants are plain
+module-level ints, which numba freezes into the compiled code as constants: naming costs nothing.
+The entries before ``I_CS_L`` are the inputs of :func:`assemble` (SI; ``series`` is 1.0 or 0.0);
+the others are derived from them, per support s in {L, R}: ``cs_s`` the free play c_s of the
+support's bore (:func:`.clearance.support_table`), ``cs2_s`` = c_s^2, ``hs_s`` the width in
+s = r^2 - c_s^2 of a cell of its bore-force table and ``ihs_s`` = 1 / hs_s, ``smax_s`` the table's
+reach in s; ``inv_m_*`` = 1 / m_*.
 """
 
 from __future__ import annotations
@@ -40,6 +52,9 @@ P_NAMES = ('m_r', 'm_bL', 'm_bR', 'K_rL', 'K_rR', 'C_rL', 'C_rR', 'C_bL', 'C_bR'
            'inv_m_r', 'inv_m_bL', 'inv_m_bR', 'cs2_L', 'cs2_R', 'ihs_L', 'ihs_R', 'hs_L', 'hs_R',
            'smax_L', 'smax_R')
 P = {name: i for i, name in enumerate(P_NAMES)}
+(I_M_R, I_M_BL, I_M_BR, I_K_RL, I_K_RR, I_C_RL, I_C_RR, I_C_BL, I_C_BR, I_CLR_L, I_CLR_R, I_K, I_N,
+ I_N_BEARINGS, I_SERIES, I_UNBALANCE, I_G, I_CS_L, I_CS_R, I_INV_M_R, I_INV_M_BL, I_INV_M_BR,
+ I_CS2_L, I_CS2_R, I_IHS_L, I_IHS_R, I_HS_L, I_HS_R, I_SMAX_L, I_SMAX_R) = range(len(P_NAMES))
 DIVERGENCE_LIMIT = 1e-3       # m: any displacement beyond this is not a spindle any more
 
 STATUS_OK = 0
@@ -77,17 +92,17 @@ def assemble(values: dict, k: float, n: float, gc, hc, n_bearings: int, series: 
     """
     p = np.zeros(len(P_NAMES))
     vals = dict(values, k=k, n=n, n_bearings=n_bearings, series=1.0 if series else 0.0)
-    for name in P_NAMES[:17]:
+    for name in P_NAMES[:I_CS_L]:                         # the inputs; the rest derived here
         p[P[name]] = vals[name]
     cs_l, hs_l, tab_l = support_table(vals['clr_L'], k, n, gc, hc, n_bearings, series, tables)
     cs_r, hs_r, tab_r = support_table(vals['clr_R'], k, n, gc, hc, n_bearings, series, tables)
-    p[P['cs_L']], p[P['cs_R']] = cs_l, cs_r
-    p[P['cs2_L']], p[P['cs2_R']] = cs_l ** 2, cs_r ** 2
-    p[P['hs_L']], p[P['hs_R']] = hs_l, hs_r
-    p[P['ihs_L']], p[P['ihs_R']] = 1.0 / hs_l, 1.0 / hs_r
-    p[P['smax_L']] = hs_l * table_layout(cs_l)[1]        # the tables' reach in s = r^2 - c^2
-    p[P['smax_R']] = hs_r * table_layout(cs_r)[1]
-    p[P['inv_m_r']], p[P['inv_m_bL']], p[P['inv_m_bR']] = 1 / p[0], 1 / p[1], 1 / p[2]
+    p[I_CS_L], p[I_CS_R] = cs_l, cs_r
+    p[I_CS2_L], p[I_CS2_R] = cs_l ** 2, cs_r ** 2
+    p[I_HS_L], p[I_HS_R] = hs_l, hs_r
+    p[I_IHS_L], p[I_IHS_R] = 1.0 / hs_l, 1.0 / hs_r
+    p[I_SMAX_L] = hs_l * table_layout(cs_l)[1]        # the tables' reach in s = r^2 - c^2
+    p[I_SMAX_R] = hs_r * table_layout(cs_r)[1]
+    p[I_INV_M_R], p[I_INV_M_BL], p[I_INV_M_BR] = 1 / p[I_M_R], 1 / p[I_M_BL], 1 / p[I_M_BR]
     return RotorSystem(params=p, gc=gc, hc=hc, tab_l=tab_l, tab_r=tab_r, speed=speed,
                        supports=supports)
 
@@ -109,26 +124,31 @@ def build_system(model: SpindleModel, op: OperatingPoint) -> RotorSystem:
 def rhs(y, c, s, omega, alpha, p, gc, hc, tab_l, tab_r):
     """dy/dt as a 12-tuple for the state 12-tuple ``y``; (c, s) = (cos, sin) of the unbalance
     angle. Tuples stay in registers: this is the integrator's inner loop."""
-    nb = p[13]
-    series = p[14] > 0.5
+    nb = p[I_N_BEARINGS]
+    series = p[I_SERIES] > 0.5
     xr, yr, xl, yl, xR, yR = y[0], y[1], y[2], y[3], y[4], y[5]
     vxr, vyr, vxl, vyl, vxR, vyR = y[6], y[7], y[8], y[9], y[10], y[11]
     # inner-ring springs and dampers, rotor to each outer ring
-    fxl = p[3] * (xr - xl) + p[5] * (vxr - vxl)
-    fyl = p[3] * (yr - yl) + p[5] * (vyr - vyl)
-    fxR = p[4] * (xr - xR) + p[6] * (vxr - vxR)
-    fyR = p[4] * (yr - yR) + p[6] * (vyr - vyR)
+    fxl = p[I_K_RL] * (xr - xl) + p[I_C_RL] * (vxr - vxl)
+    fyl = p[I_K_RL] * (yr - yl) + p[I_C_RL] * (vyr - vyl)
+    fxR = p[I_K_RR] * (xr - xR) + p[I_C_RR] * (vxr - vxR)
+    fyR = p[I_K_RR] * (yr - yR) + p[I_C_RR] * (vyr - vyR)
     # bore contact on each outer ring (tabulated exact law)
-    bxl, byl = table_force(xl, yl, p[17], p[22], p[24], tab_l, p[11], p[12], gc, hc, nb, series)
-    bxR, byR = table_force(xR, yR, p[18], p[23], p[25], tab_r, p[11], p[12], gc, hc, nb, series)
-    fu = p[15]
-    g = p[16]
+    bxl, byl = table_force(xl, yl, p[I_CS_L], p[I_CS2_L], p[I_IHS_L], tab_l, p[I_K], p[I_N], gc,
+                           hc, nb, series)
+    bxR, byR = table_force(xR, yR, p[I_CS_R], p[I_CS2_R], p[I_IHS_R], tab_r, p[I_K], p[I_N], gc,
+                           hc, nb, series)
+    fu = p[I_UNBALANCE]
+    g = p[I_G]
     ux = fu * (omega * omega * c - alpha * s)
     uy = fu * (omega * omega * s + alpha * c)
     return (vxr, vyr, vxl, vyl, vxR, vyR,
-            (-fxl - fxR + ux) * p[19], (-fyl - fyR + uy) * p[19] - g,
-            (fxl - p[7] * vxl + bxl) * p[20], (fyl - p[7] * vyl + byl) * p[20] - g,
-            (fxR - p[8] * vxR + bxR) * p[21], (fyR - p[8] * vyR + byR) * p[21] - g)
+            (-fxl - fxR + ux) * p[I_INV_M_R],
+            (-fyl - fyR + uy) * p[I_INV_M_R] - g,
+            (fxl - p[I_C_BL] * vxl + bxl) * p[I_INV_M_BL],
+            (fyl - p[I_C_BL] * vyl + byl) * p[I_INV_M_BL] - g,
+            (fxR - p[I_C_BR] * vxR + bxR) * p[I_INV_M_BR],
+            (fyR - p[I_C_BR] * vyR + byR) * p[I_INV_M_BR] - g)
 
 
 @numba.njit(cache=True, inline='always')
@@ -150,24 +170,24 @@ def rhs_exact_at(y, phase, omega, alpha, p, gc, hc, out):
     ``out``: for the static equilibrium and the linearisation, outside the hot loop."""
     c = math.cos(phase)
     s = math.sin(phase)
-    nb = p[13]
-    series = p[14] > 0.5
-    fxl = p[3] * (y[0] - y[2]) + p[5] * (y[6] - y[8])
-    fyl = p[3] * (y[1] - y[3]) + p[5] * (y[7] - y[9])
-    fxR = p[4] * (y[0] - y[4]) + p[6] * (y[6] - y[10])
-    fyR = p[4] * (y[1] - y[5]) + p[6] * (y[7] - y[11])
-    bxl, byl = support_force(y[2], y[3], p[9], p[11], p[12], gc, hc, nb, series)
-    bxR, byR = support_force(y[4], y[5], p[10], p[11], p[12], gc, hc, nb, series)
-    fu = p[15]
-    g = p[16]
+    nb = p[I_N_BEARINGS]
+    series = p[I_SERIES] > 0.5
+    fxl = p[I_K_RL] * (y[0] - y[2]) + p[I_C_RL] * (y[6] - y[8])
+    fyl = p[I_K_RL] * (y[1] - y[3]) + p[I_C_RL] * (y[7] - y[9])
+    fxR = p[I_K_RR] * (y[0] - y[4]) + p[I_C_RR] * (y[6] - y[10])
+    fyR = p[I_K_RR] * (y[1] - y[5]) + p[I_C_RR] * (y[7] - y[11])
+    bxl, byl = support_force(y[2], y[3], p[I_CLR_L], p[I_K], p[I_N], gc, hc, nb, series)
+    bxR, byR = support_force(y[4], y[5], p[I_CLR_R], p[I_K], p[I_N], gc, hc, nb, series)
+    fu = p[I_UNBALANCE]
+    g = p[I_G]
     for j in range(6):
         out[j] = y[6 + j]
-    out[6] = (-fxl - fxR + fu * (omega * omega * c - alpha * s)) * p[19]
-    out[7] = (-fyl - fyR + fu * (omega * omega * s + alpha * c)) * p[19] - g
-    out[8] = (fxl - p[7] * y[8] + bxl) * p[20]
-    out[9] = (fyl - p[7] * y[9] + byl) * p[20] - g
-    out[10] = (fxR - p[8] * y[10] + bxR) * p[21]
-    out[11] = (fyR - p[8] * y[11] + byR) * p[21] - g
+    out[6] = (-fxl - fxR + fu * (omega * omega * c - alpha * s)) * p[I_INV_M_R]
+    out[7] = (-fyl - fyR + fu * (omega * omega * s + alpha * c)) * p[I_INV_M_R] - g
+    out[8] = (fxl - p[I_C_BL] * y[8] + bxl) * p[I_INV_M_BL]
+    out[9] = (fyl - p[I_C_BL] * y[9] + byl) * p[I_INV_M_BL] - g
+    out[10] = (fxR - p[I_C_BR] * y[10] + bxR) * p[I_INV_M_BR]
+    out[11] = (fyR - p[I_C_BR] * y[11] + byR) * p[I_INV_M_BR] - g
 
 
 @numba.njit(cache=True)
@@ -261,8 +281,8 @@ def _status(y, p):
         return STATUS_NAN
     if m > DIVERGENCE_LIMIT:
         return STATUS_BOUND
-    if (y[2] * y[2] + y[3] * y[3] - p[22] >= p[28] or
-            y[4] * y[4] + y[5] * y[5] - p[23] >= p[29]):
+    if (y[2] * y[2] + y[3] * y[3] - p[I_CS2_L] >= p[I_SMAX_L] or
+            y[4] * y[4] + y[5] * y[5] - p[I_CS2_R] >= p[I_SMAX_R]):
         return STATUS_BOUND
     return STATUS_OK
 
@@ -409,16 +429,13 @@ def static_equilibrium(system: RotorSystem) -> np.ndarray:
     def residual(u):
         y = np.concatenate([u * 1e-6, np.zeros(NDOF)])
         rhs_exact_at(y, 0.0, 0.0, 0.0, system.params, system.gc, system.hc, acc)
-        masses = np.array([p[0], p[0], p[1], p[1], p[2], p[2]])
+        masses = np.array([p[I_M_R], p[I_M_R], p[I_M_BL], p[I_M_BL], p[I_M_BR], p[I_M_BR]])
         return acc[NDOF:] * masses          # net forces, N
 
-    guess = []
-    for side, j in (('L', 1), ('R', 2)):
-        clr = p[P['clr_' + side]]
-        guess.append(clr * (p[P['n_bearings']] if p[P['series']] else 1.0) + 0.2e-6)
-    yl, yr = -guess[0], -guess[1]
-    w = p[0] * p[16]
-    y_rotor = 0.5 * (yl + yr) - 0.5 * w / min(p[3], p[4])
+    play = [p[i] * (p[I_N_BEARINGS] if p[I_SERIES] else 1.0) + 0.2e-6 for i in (I_CLR_L, I_CLR_R)]
+    yl, yr = -play[0], -play[1]
+    w = p[I_M_R] * p[I_G]
+    y_rotor = 0.5 * (yl + yr) - 0.5 * w / min(p[I_K_RL], p[I_K_RR])
     u0 = np.array([0.0, y_rotor, 0.0, yl, 0.0, yr]) * 1e6
     sol, info, ok, msg = fsolve(residual, u0, full_output=True, xtol=1e-13)
     res = residual(sol)
@@ -477,8 +494,7 @@ STEP_SAFETY = 2.0   # the contact stiffens as the ring presses harder than at re
 def undamped(system: RotorSystem) -> RotorSystem:
     """The same system without damping (for its modes alone)."""
     p = system.params.copy()
-    for name in ('C_rL', 'C_rR', 'C_bL', 'C_bR'):
-        p[P[name]] = 0.0
+    p[[I_C_RL, I_C_RR, I_C_BL, I_C_BR]] = 0.0
     return replace(system, params=p)
 
 
@@ -610,9 +626,11 @@ def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, h
             p = params[i]
             tab_l = np.empty((cells[i, 0], 4))
             tab_r = np.empty((cells[i, 1], 4))
-            series = p[14] > 0.5
-            _fill_table(p[17], p[26], p[11], p[12], gc, hc, p[13], series, tab_l)
-            _fill_table(p[18], p[27], p[11], p[12], gc, hc, p[13], series, tab_r)
+            series = p[I_SERIES] > 0.5
+            _fill_table(p[I_CS_L], p[I_HS_L], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series,
+                        tab_l)
+            _fill_table(p[I_CS_R], p[I_HS_R], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series,
+                        tab_r)
             y = y0[i].copy()
             st, done = poincare_run(y, dts[i], omegas[i], 0.0, n_rev, n_skip, p, gc, hc, tab_l,
                                     tab_r, sections[i], extrema[i])

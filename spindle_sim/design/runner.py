@@ -51,9 +51,6 @@ POINT_OVERHEAD_S = 0.004          # systems, equilibrium, table fill, classifica
 DEFAULT_BATCH_SECONDS = 4.0       # estimated single-core seconds of work per batch (task)
 MIN_BATCH_SECONDS = 0.5
 
-_CS_L, _CS_R, _HS_L, _HS_R = dyn.P['cs_L'], dyn.P['cs_R'], dyn.P['hs_L'], dyn.P['hs_R']
-_K, _N, _NB, _SERIES = dyn.P['k'], dyn.P['n'], dyn.P['n_bearings'], dyn.P['series']
-
 COLUMNS = ('speed_rpm', 'clearance_um', 'interference_um', 'motion', 'period', 'unsure',
            'status', 'max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'amp_1x_x_um',
            'amp_1x_y_um', 'tail_revs')
@@ -188,9 +185,11 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
         p = params[i]
         tab_l = np.empty((cells[i, 0], 4))
         tab_r = np.empty((cells[i, 1], 4))
-        series = p[_SERIES] > 0.5
-        _fill_table(p[_CS_L], p[_HS_L], p[_K], p[_N], gc, hc, p[_NB], series, tab_l)
-        _fill_table(p[_CS_R], p[_HS_R], p[_K], p[_N], gc, hc, p[_NB], series, tab_r)
+        series = p[dyn.I_SERIES] > 0.5
+        _fill_table(p[dyn.I_CS_L], p[dyn.I_HS_L], p[dyn.I_K], p[dyn.I_N], gc, hc,
+                    p[dyn.I_N_BEARINGS], series, tab_l)
+        _fill_table(p[dyn.I_CS_R], p[dyn.I_HS_R], p[dyn.I_K], p[dyn.I_N], gc, hc,
+                    p[dyn.I_N_BEARINGS], series, tab_r)
         y = y0[i].copy()
         st, done = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
                                  tab_r, out[i], strides[i])
