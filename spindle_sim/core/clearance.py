@@ -252,8 +252,9 @@ def support_table(clearance: float, k: float, n: float, gc, hc, n_bearings: int,
 
 @numba.njit(cache=True, inline='always', error_model='numpy',
             fastmath={'contract', 'arcp', 'reassoc', 'nsz'})
-def table_force(x, y, c_s, c2, inv_h, tab, k, n, gc, hc, n_bearings, series):
-    """Vector bore force (Fx, Fy) on a ring at (x, y) from the table.
+def table_force(x, y, c2, inv_h, tab):
+    """Vector bore force (Fx, Fy) on a ring at (x, y) from the table ``tab`` of
+    :func:`support_table` (free play c_s: ``c2`` = c_s^2, cell width h_s: ``inv_h`` = 1 / h_s).
 
     Past the table's reach the force is held at its last value: no function call may sit in
     the integrator's inner loop (it costs the loop its registers: 40 % of its speed), and a

@@ -191,8 +191,8 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
         _fill_table(p[dyn.I_CS_R], p[dyn.I_HS_R], p[dyn.I_K], p[dyn.I_N], gc, hc,
                     p[dyn.I_N_BEARINGS], series, tab_r)
         y = y0[i].copy()
-        st, done = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
-                                 tab_r, out[i], strides[i])
+        st, _ = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, tab_l, tab_r, out[i],
+                              strides[i])
         status[i] = st
 
 
