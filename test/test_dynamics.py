@@ -46,6 +46,13 @@ def test_index_constants_match_p_names(system):
         assert system.params[consts['I_' + name.upper()]] == system.get(name)
 
 
+def test_compiled_table_fill_is_assembles(system):
+    """fill_tables (the parallel runs' own tables) gives assemble's tables, bit for bit."""
+    tab_l, tab_r = np.empty_like(system.tab_l), np.empty_like(system.tab_r)
+    dy.fill_tables(system.params, system.gc, system.hc, tab_l, tab_r)
+    assert np.array_equal(tab_l, system.tab_l) and np.array_equal(tab_r, system.tab_r)
+
+
 def test_compiled_rhs_matches_reference(system):
     rng = np.random.default_rng(1)
     out = np.empty(12)

@@ -206,11 +206,15 @@ def table_layout(c_s: float) -> tuple[float, int]:
 
 
 @numba.njit(cache=True, error_model='numpy')
-def _fill_table(c_s, h_s, k, n, gc, hc, n_bearings, series, tab):
-    """Cubic Hermite cells of G = F(r) / r against s = r^2 - c_s^2 (cell width h_s).
+def fill_table(c_s, h_s, k, n, gc, hc, n_bearings, series, tab):
+    """Fill ``tab`` (cells, 4) with the cubic Hermite cells of G = F(r) / r against
+    s = r^2 - c_s^2 (cell width h_s) for a support of free play ``c_s``, contact law (k, n,
+    gc, hc) and ``n_bearings`` rings (``series`` as in :func:`support_force`).
 
     Tabulating F / r against r^2 takes a square root and a division off the integrator's
-    critical path: the bore force is then -G(x^2 + y^2 - c_s^2) (x, y).
+    critical path: the bore force is then -G(x^2 + y^2 - c_s^2) (x, y) (:func:`table_force`).
+    Compiled, so that parallel kernels can fill their own tables; the cell count comes from
+    :func:`table_layout`.
     """
     ncell = tab.shape[0]
     g0 = 0.0
@@ -246,7 +250,7 @@ def support_table(clearance: float, k: float, n: float, gc, hc, n_bearings: int,
     h_s, cells = table_layout(c_s)
     tab = np.empty((cells if fill else 0, 4))
     if fill:
-        _fill_table(c_s, h_s, k, n, gc, hc, float(n_bearings), series, tab)
+        fill_table(c_s, h_s, k, n, gc, hc, float(n_bearings), series, tab)
     return c_s, h_s, tab
 
 

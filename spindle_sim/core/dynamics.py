@@ -37,7 +37,7 @@ import numba
 import numpy as np
 from scipy.optimize import fsolve
 
-from .clearance import (TABLE_REACH, _fill_table, contact_law, support_force, support_table,
+from .clearance import (TABLE_REACH, contact_law, fill_table, support_force, support_table,
                         table_force, table_layout)
 from .params import OperatingPoint, SpindleModel
 
@@ -610,6 +610,16 @@ def simulate(system: RotorSystem, duration: float, dt: float = 1e-5, stride: int
                       y_eq=y_eq)
 
 
+@numba.njit(cache=True)
+def fill_tables(p, gc, hc, tab_l, tab_r):
+    """Fill the left and right bore-force tables of the packed system ``p`` (contact-law series
+    gc, hc; cells from :func:`.clearance.table_layout` of its cs_L, cs_R): what
+    :func:`assemble` does, in compiled code, for parallel runs whose threads fill their own."""
+    series = p[I_SERIES] > 0.5
+    fill_table(p[I_CS_L], p[I_HS_L], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series, tab_l)
+    fill_table(p[I_CS_R], p[I_HS_R], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series, tab_r)
+
+
 @numba.njit(cache=True, parallel=True)
 def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, hc, sections,
                     extrema, status, steps):
@@ -623,11 +633,7 @@ def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, h
             p = params[i]
             tab_l = np.empty((cells[i, 0], 4))
             tab_r = np.empty((cells[i, 1], 4))
-            series = p[I_SERIES] > 0.5
-            _fill_table(p[I_CS_L], p[I_HS_L], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series,
-                        tab_l)
-            _fill_table(p[I_CS_R], p[I_HS_R], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series,
-                        tab_r)
+            fill_tables(p, gc, hc, tab_l, tab_r)
             y = y0[i].copy()
             st, done = poincare_run(y, dts[i], omegas[i], 0.0, n_rev, n_skip, p, tab_l, tab_r,
                                     sections[i], extrema[i])

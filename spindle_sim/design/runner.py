@@ -41,7 +41,7 @@ import numpy as np
 
 from ..core import analysis as an
 from ..core import dynamics as dyn
-from ..core.clearance import _fill_table, table_layout
+from ..core.clearance import table_layout
 from ..core.params import validate_inputs
 from .grid import point_key
 
@@ -185,11 +185,7 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
         p = params[i]
         tab_l = np.empty((cells[i, 0], 4))
         tab_r = np.empty((cells[i, 1], 4))
-        series = p[dyn.I_SERIES] > 0.5
-        _fill_table(p[dyn.I_CS_L], p[dyn.I_HS_L], p[dyn.I_K], p[dyn.I_N], gc, hc,
-                    p[dyn.I_N_BEARINGS], series, tab_l)
-        _fill_table(p[dyn.I_CS_R], p[dyn.I_HS_R], p[dyn.I_K], p[dyn.I_N], gc, hc,
-                    p[dyn.I_N_BEARINGS], series, tab_r)
+        dyn.fill_tables(p, gc, hc, tab_l, tab_r)
         y = y0[i].copy()
         st, _ = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, tab_l, tab_r, out[i],
                               strides[i])
