@@ -117,6 +117,19 @@ def test_blocks_concatenate_exactly(system, y_eq):
     np.testing.assert_allclose(np.vstack([first, out_b]), out_a, rtol=0, atol=1e-15)
 
 
+def test_nogil_block_is_the_block(system, y_eq):
+    """rk4_block_nogil releases the GIL and integrates exactly as rk4_block (ramp, stride)."""
+    assert dy.rk4_block_nogil.targetoptions.get('nogil') is True
+    a = np.concatenate([y_eq, np.zeros(6)])
+    b = a.copy()
+    out_a, out_b = np.empty((100, 12)), np.empty((100, 12))
+    ra = dy.rk4_block(a, 1e-5, 1000, 0.2, system.speed, 40.0, *system.kernel_args, out_a, 10)
+    rb = dy.rk4_block_nogil(b, 1e-5, 1000, 0.2, system.speed, 40.0, *system.kernel_args, out_b,
+                            10)
+    assert ra == rb == (dy.STATUS_OK, 1000)
+    assert np.array_equal(a, b) and np.array_equal(out_a, out_b)
+
+
 def test_ramp_keeps_phase_continuous(system, y_eq):
     """A ramp with alpha over one block equals the same ramp in two blocks."""
     y0 = np.concatenate([y_eq, np.zeros(6)])

@@ -349,6 +349,14 @@ def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, str
     return STATUS_OK, nsteps
 
 
+@numba.njit(nogil=True, cache=True)
+def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, stride):
+    """:func:`rk4_block` (same arguments, same compiled steps, the same numbers bit for bit)
+    with the GIL released while it runs, so that other Python threads, e.g. a publisher, go on
+    alongside the integration."""
+    return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, stride)
+
+
 @numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
 def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, tab_l, tab_r, section, extrema):
     """Integrate ``n_rev`` revolutions at constant speed; sample once per revolution.
