@@ -256,13 +256,19 @@ def support_table(clearance: float, k: float, n: float, gc, hc, n_bearings: int,
 
 @numba.njit(cache=True, inline='always', error_model='numpy',
             fastmath={'contract', 'arcp', 'reassoc', 'nsz'})
-def table_force(x, y, c2, inv_h, tab):
-    """Vector bore force (Fx, Fy) on a ring at (x, y) from the table ``tab`` of
-    :func:`support_table` (free play c_s: ``c2`` = c_s^2, cell width h_s: ``inv_h`` = 1 / h_s).
+def table_force(x, y, c_s, c2, inv_h, tab, k, n, gc, hc, n_bearings, series):
+    """Vector bore force (Fx, Fy) on a ring at (x, y) from the table.
 
     Past the table's reach the force is held at its last value: no function call may sit in
     the integrator's inner loop (it costs the loop its registers: 40 % of its speed), and a
     ring that far into its bore is stopped as diverged by the kernel's periodic check.
+
+    Only x, y, c2, inv_h and tab are read. The others (c_s, k, n, gc, hc, n_bearings, series)
+    are kept deliberately, not by oversight: with them dropped from here and from the kernels
+    (rhs, _rk4_step, rk4_block, poincare_run) the RK4 loop runs 2.4x faster, but its rounding
+    then depends on how it was compiled (fresh vs loaded from numba's cache inside the parallel
+    _poincare_cases), and a design sweep on Dask workers no longer matches the local one bit
+    for bit. Dropping them needs that settled first (issue 9).
     """
     s = x * x + y * y - c2
     if s <= 0.0:

@@ -79,10 +79,13 @@ class RotorSystem:
 
     @property
     def kernel_args(self) -> tuple:
-        """(p, tab_l, tab_r): the system arguments of the compiled kernels (:func:`rhs_at`,
+        """(p, gc, hc, tab_l, tab_r): the system arguments of the compiled kernels (:func:`rhs_at`,
         :func:`rk4_block`, :func:`rk4_block_nogil`, :func:`poincare_run`), passed as
-        ``*system.kernel_args`` between the run's own leading and trailing arguments."""
-        return self.params, self.tab_l, self.tab_r
+        ``*system.kernel_args`` between the run's own leading and trailing arguments.
+
+        gc, hc are not read on the hot path (the table stands in for the exact law) but are
+        kept on purpose: see :func:`.clearance.table_force`."""
+        return self.params, self.gc, self.hc, self.tab_l, self.tab_r
 
 
 def assemble(values: dict, k: float, n: float, gc, hc, n_bearings: int, series: bool,
@@ -123,9 +126,11 @@ def build_system(model: SpindleModel, op: OperatingPoint) -> RotorSystem:
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def rhs(y, c, s, omega, alpha, p, tab_l, tab_r):
+def rhs(y, c, s, omega, alpha, p, gc, hc, tab_l, tab_r):
     """dy/dt as a 12-tuple for the state 12-tuple ``y``; (c, s) = (cos, sin) of the unbalance
     angle. Tuples stay in registers: this is the integrator's inner loop."""
+    nb = p[I_N_BEARINGS]
+    series = p[I_SERIES] > 0.5
     xr, yr, xl, yl, xR, yR = y[0], y[1], y[2], y[3], y[4], y[5]
     vxr, vyr, vxl, vyl, vxR, vyR = y[6], y[7], y[8], y[9], y[10], y[11]
     # inner-ring springs and dampers, rotor to each outer ring
@@ -134,8 +139,10 @@ def rhs(y, c, s, omega, alpha, p, tab_l, tab_r):
     fxR = p[I_K_RR] * (xr - xR) + p[I_C_RR] * (vxr - vxR)
     fyR = p[I_K_RR] * (yr - yR) + p[I_C_RR] * (vyr - vyR)
     # bore contact on each outer ring (tabulated exact law)
-    bxl, byl = table_force(xl, yl, p[I_CS2_L], p[I_IHS_L], tab_l)
-    bxR, byR = table_force(xR, yR, p[I_CS2_R], p[I_IHS_R], tab_r)
+    bxl, byl = table_force(xl, yl, p[I_CS_L], p[I_CS2_L], p[I_IHS_L], tab_l, p[I_K], p[I_N], gc,
+                           hc, nb, series)
+    bxR, byR = table_force(xR, yR, p[I_CS_R], p[I_CS2_R], p[I_IHS_R], tab_r, p[I_K], p[I_N], gc,
+                           hc, nb, series)
     fu = p[I_UNBALANCE]
     g = p[I_G]
     ux = fu * (omega * omega * c - alpha * s)
@@ -189,9 +196,9 @@ def rhs_exact_at(y, phase, omega, alpha, p, gc, hc, out):
 
 
 @numba.njit(cache=True)
-def rhs_at(y, phase, omega, alpha, p, tab_l, tab_r, out):
+def rhs_at(y, phase, omega, alpha, p, gc, hc, tab_l, tab_r, out):
     """The compiled right-hand side at unbalance angle ``phase``, into array ``out``."""
-    f = rhs(_tup(y), math.cos(phase), math.sin(phase), omega, alpha, p, tab_l, tab_r)
+    f = rhs(_tup(y), math.cos(phase), math.sin(phase), omega, alpha, p, gc, hc, tab_l, tab_r)
     for j in range(NSTATE):
         out[j] = f[j]
 
@@ -245,14 +252,14 @@ def _small_rotation(a):
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, tl, tr):
+def _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, gc, hc, tl, tr):
     """One classical RK4 step: (y_next, f(y)); (c_k, s_k), w_k: unbalance angle and speed at
     t, t + dt/2, t + dt."""
     h2 = 0.5 * dt
-    k1 = rhs(y, c0, s0, w0, alpha, p, tl, tr)
-    k2 = rhs(_axpy(y, h2, k1), c1, s1, w1, alpha, p, tl, tr)
-    k3 = rhs(_axpy(y, h2, k2), c1, s1, w1, alpha, p, tl, tr)
-    k4 = rhs(_axpy(y, dt, k3), c2, s2, w2, alpha, p, tl, tr)
+    k1 = rhs(y, c0, s0, w0, alpha, p, gc, hc, tl, tr)
+    k2 = rhs(_axpy(y, h2, k1), c1, s1, w1, alpha, p, gc, hc, tl, tr)
+    k3 = rhs(_axpy(y, h2, k2), c1, s1, w1, alpha, p, gc, hc, tl, tr)
+    k4 = rhs(_axpy(y, dt, k3), c2, s2, w2, alpha, p, gc, hc, tl, tr)
     d = dt / 6.0
     y1 = (y[0] + d * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
           y[1] + d * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
@@ -296,7 +303,7 @@ CHECK = 64        # steps between divergence checks (a NaN propagates, so none i
 
 
 @numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
-def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, stride):
+def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out, stride):
     """Advance ``y_arr`` (in place) by ``nsteps`` RK4 steps.
 
     The unbalance angle is phase0 + omega t + alpha t^2 / 2 and the speed omega + alpha t (t from
@@ -328,7 +335,7 @@ def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, str
         c2 = c0 * cf - s0 * sf
         s2 = s0 * cf + c0 * sf
         y, _ = _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt,
-                         alpha, dt, p, tab_l, tab_r)
+                         alpha, dt, p, gc, hc, tab_l, tab_r)
         c0 = c2
         s0 = s2
         if (i + 1) % CHECK == 0 or i + 1 == nsteps:
@@ -350,15 +357,18 @@ def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, str
 
 
 @numba.njit(nogil=True, cache=True)
-def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, stride):
+def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                    stride):
     """:func:`rk4_block` (same arguments, same compiled steps, the same numbers bit for bit)
     with the GIL released while it runs, so that other Python threads, e.g. a publisher, go on
     alongside the integration."""
-    return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, tab_l, tab_r, out, stride)
+    return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                     stride)
 
 
 @numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
-def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, tab_l, tab_r, section, extrema):
+def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_r, section,
+                 extrema):
     """Integrate ``n_rev`` revolutions at constant speed; sample once per revolution.
 
     ``section[k]`` gets the state interpolated (cubic Hermite) at angle phase0 + 2 pi (n_skip +
@@ -386,8 +396,8 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, tab_l, tab_r, secti
         c2 = c0 * cf - s0 * sf
         s2 = s0 * cf + c0 * sf
         y_old = y
-        y, f_old = _rk4_step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, dt, p, tab_l,
-                             tab_r)
+        y, f_old = _rk4_step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, dt, p, gc,
+                             hc, tab_l, tab_r)
         c0 = c2
         s0 = s2
         if (i + 1) % CHECK == 0:
@@ -402,7 +412,7 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, tab_l, tab_r, secti
         t_new = t + dt
         while rev < n_rev and (rev + 1) * period <= t_new:
             if rev >= n_skip:
-                f_new = rhs(y, c0, s0, omega, 0.0, p, tab_l, tab_r)
+                f_new = rhs(y, c0, s0, omega, 0.0, p, gc, hc, tab_l, tab_r)
                 sfrac = ((rev + 1) * period - t) / dt
                 s2_ = sfrac * sfrac
                 s3_ = s2_ * sfrac
@@ -643,8 +653,8 @@ def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, h
             tab_r = np.empty((cells[i, 1], 4))
             fill_tables(p, gc, hc, tab_l, tab_r)
             y = y0[i].copy()
-            st, done = poincare_run(y, dts[i], omegas[i], 0.0, n_rev, n_skip, p, tab_l, tab_r,
-                                    sections[i], extrema[i])
+            st, done = poincare_run(y, dts[i], omegas[i], 0.0, n_rev, n_skip, p, gc, hc, tab_l,
+                                    tab_r, sections[i], extrema[i])
             status[i] = st
             steps[i] = done
             if st != STATUS_OK:                 # nothing of a diverged case is a result

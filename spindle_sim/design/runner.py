@@ -187,8 +187,8 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
         tab_r = np.empty((cells[i, 1], 4))
         dyn.fill_tables(p, gc, hc, tab_l, tab_r)
         y = y0[i].copy()
-        st, _ = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, tab_l, tab_r, out[i],
-                              strides[i])
+        st, done = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
+                                 tab_r, out[i], strides[i])
         status[i] = st
 
 
