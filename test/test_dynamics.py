@@ -34,6 +34,25 @@ def _random_states(system, rng, n=20):
         yield y
 
 
+def test_index_constants_match_p_names(system):
+    """I_<NAME> is the place of entry <name> in P_NAMES (and in P), one constant per entry,
+    plain ints (numba freezes those as compile-time constants)."""
+    consts = {k: v for k, v in vars(dy).items() if k.startswith('I_')}
+    assert consts == {'I_' + name.upper(): i for i, name in enumerate(dy.P_NAMES)}
+    assert all(type(v) is int for v in consts.values())
+    assert dy.P == {name: i for i, name in enumerate(dy.P_NAMES)}
+    assert len(system.params) == len(dy.P_NAMES)
+    for name in dy.P_NAMES:
+        assert system.params[consts['I_' + name.upper()]] == system.get(name)
+
+
+def test_compiled_table_fill_is_assembles(system):
+    """fill_tables (the parallel runs' own tables) gives assemble's tables, bit for bit."""
+    tab_l, tab_r = np.empty_like(system.tab_l), np.empty_like(system.tab_r)
+    dy.fill_tables(system.params, system.gc, system.hc, tab_l, tab_r)
+    assert np.array_equal(tab_l, system.tab_l) and np.array_equal(tab_r, system.tab_r)
+
+
 def test_compiled_rhs_matches_reference(system):
     rng = np.random.default_rng(1)
     out = np.empty(12)
@@ -96,6 +115,19 @@ def test_blocks_concatenate_exactly(system, y_eq):
     first = out_b.copy()
     dy.rk4_block(b, dt, 1000, w * 1000 * dt, w, 0.0, *system.kernel_args, out_b, 1)
     np.testing.assert_allclose(np.vstack([first, out_b]), out_a, rtol=0, atol=1e-15)
+
+
+def test_nogil_block_is_the_block(system, y_eq):
+    """rk4_block_nogil releases the GIL and integrates exactly as rk4_block (ramp, stride)."""
+    assert dy.rk4_block_nogil.targetoptions.get('nogil') is True
+    a = np.concatenate([y_eq, np.zeros(6)])
+    b = a.copy()
+    out_a, out_b = np.empty((100, 12)), np.empty((100, 12))
+    ra = dy.rk4_block(a, 1e-5, 1000, 0.2, system.speed, 40.0, *system.kernel_args, out_a, 10)
+    rb = dy.rk4_block_nogil(b, 1e-5, 1000, 0.2, system.speed, 40.0, *system.kernel_args, out_b,
+                            10)
+    assert ra == rb == (dy.STATUS_OK, 1000)
+    assert np.array_equal(a, b) and np.array_equal(out_a, out_b)
 
 
 def test_ramp_keeps_phase_continuous(system, y_eq):

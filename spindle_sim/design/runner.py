@@ -41,7 +41,7 @@ import numpy as np
 
 from ..core import analysis as an
 from ..core import dynamics as dyn
-from ..core.clearance import _fill_table, table_layout
+from ..core.clearance import table_layout
 from ..core.params import validate_inputs
 from .grid import point_key
 
@@ -50,9 +50,6 @@ STEPS_PER_CORE_SECOND = 5e6
 POINT_OVERHEAD_S = 0.004          # systems, equilibrium, table fill, classification per point
 DEFAULT_BATCH_SECONDS = 4.0       # estimated single-core seconds of work per batch (task)
 MIN_BATCH_SECONDS = 0.5
-
-_CS_L, _CS_R, _HS_L, _HS_R = dyn.P['cs_L'], dyn.P['cs_R'], dyn.P['hs_L'], dyn.P['hs_R']
-_K, _N, _NB, _SERIES = dyn.P['k'], dyn.P['n'], dyn.P['n_bearings'], dyn.P['series']
 
 COLUMNS = ('speed_rpm', 'clearance_um', 'interference_um', 'motion', 'period', 'unsure',
            'status', 'max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'amp_1x_x_um',
@@ -188,9 +185,7 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
         p = params[i]
         tab_l = np.empty((cells[i, 0], 4))
         tab_r = np.empty((cells[i, 1], 4))
-        series = p[_SERIES] > 0.5
-        _fill_table(p[_CS_L], p[_HS_L], p[_K], p[_N], gc, hc, p[_NB], series, tab_l)
-        _fill_table(p[_CS_R], p[_HS_R], p[_K], p[_N], gc, hc, p[_NB], series, tab_r)
+        dyn.fill_tables(p, gc, hc, tab_l, tab_r)
         y = y0[i].copy()
         st, done = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
                                  tab_r, out[i], strides[i])
