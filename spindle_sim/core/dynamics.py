@@ -37,7 +37,7 @@ import numba
 import numpy as np
 from scipy.optimize import fsolve
 
-from .clearance import (TABLE_REACH, contact_law, fill_table, support_force, support_table,
+from .clearance import (TABLE_REACH, fill_table, support_force, support_table,
                         table_force, table_layout)
 from .params import OperatingPoint, SpindleModel
 
@@ -113,16 +113,10 @@ def assemble(values: dict, k: float, n: float, gc, hc, n_bearings: int, series: 
 
 
 def build_system(model: SpindleModel, op: OperatingPoint) -> RotorSystem:
-    """Support stiffness and damping from the fit models at ``op``, packed for the kernels."""
-    from .stiffness import SIDES, support_stiffness
-    left, right = (support_stiffness(model, s, op) for s in SIDES)
-    k, n, gc, hc, nb, series = contact_law(model)
-    vals = dict(m_r=model.rotor_mass, m_bL=model.outer_ring_mass_left,
-                m_bR=model.outer_ring_mass_right, K_rL=left.K_r, K_rR=right.K_r,
-                C_rL=left.C_r, C_rR=right.C_r, C_bL=left.C_b, C_bR=right.C_b,
-                clr_L=left.clearance, clr_R=right.clearance, unbalance=model.unbalance,
-                g=model.gravity)
-    return assemble(vals, k, n, gc, hc, nb, series, op.speed, (left, right))
+    """Support stiffness and damping from the fit models at ``op``, packed for the kernels
+    (:meth:`.lumped.LumpedRotor.build`, the one place that packs them)."""
+    from .lumped import LumpedRotor
+    return LumpedRotor().build(model, op)
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)

@@ -10,38 +10,18 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numba
 import numpy as np
 
 from . import dynamics as dyn
-from .clearance import contact_law, outer_ring_state
+from .clearance import contact_law
 from .rotor import RotorModel, register
-from .stiffness import SIDES, SupportStiffness, inner_damping
-
-
-@numba.njit(nogil=True, cache=True)
-def _rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out, stride):
-    """:func:`dynamics.rk4_block` with the GIL released (other threads run alongside)."""
-    return dyn.rk4_block(y, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
-                         stride)
+from .stiffness import SIDES, support_stiffness
 
 
 def _supports(model, op, inner) -> tuple:
     """SupportStiffness of both sides at ``op``; k_r exact or from ``inner(side, speed)``."""
-    out = []
-    for side in SIDES:
-        outer = outer_ring_state(model, side, op.clearance, op.speed)
-        if inner is None:
-            from .interference import inner_ring_stiffness
-            k_r = inner_ring_stiffness(model, side, op.interference, op.speed)
-        else:
-            k_r = inner(side, op.speed)
-        K_b, K_r = model.combine(outer.stiffness), model.combine(k_r)
-        out.append(SupportStiffness(side=side, bearing=model.bearing(side).name,
-                                    clearance=outer.clearance, k_outer=outer.stiffness,
-                                    k_inner=k_r, K_b=K_b, K_r=K_r, C_b=model.outer_beta * K_b,
-                                    C_r=inner_damping(model, K_r, op.speed)))
-    return tuple(out)
+    return tuple(support_stiffness(model, side, op, None if inner is None else
+                                   inner(side, op.speed)) for side in SIDES)
 
 
 def _pack(model, supports, speed: float, law, tables: bool = True) -> dyn.RotorSystem:
@@ -103,12 +83,12 @@ class LumpedRotor(RotorModel):
             system, pos, dyn.STEP_SAFETY * sample_period / s) <= 1.0 + 1e-12), most)
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
-        return _rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
-                                stride)
+        return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
+                                   out, stride)
 
     def integrator_cached(self) -> bool | None:
         from .rotor import kernel_cached
-        return kernel_cached(_rk4_block_nogil)
+        return kernel_cached(dyn.rk4_block_nogil)
 
     def good_rows(self, steps: int, stride: int) -> int:
         return ((steps - 1) // dyn.CHECK) * dyn.CHECK // stride
@@ -128,7 +108,7 @@ class LumpedRotor(RotorModel):
 
     def with_unbalance(self, system, unbalance: float) -> dyn.RotorSystem:
         p = system.params.copy()
-        p[dyn.P['unbalance']] = unbalance
+        p[dyn.I_UNBALANCE] = unbalance
         return replace(system, params=p)
 
     def supports(self, system) -> dict:

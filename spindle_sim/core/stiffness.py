@@ -44,10 +44,13 @@ def inner_damping(model: SpindleModel, K_r: float, speed: float) -> float:
     return model.inner_loss_factor * K_r / max(abs(speed), 100.0)
 
 
-def support_stiffness(model: SpindleModel, side: str, op: OperatingPoint) -> SupportStiffness:
-    """Both fits of one side at ``op`` (speed, C_0, Delta I)."""
+def support_stiffness(model: SpindleModel, side: str, op: OperatingPoint,
+                      k_inner: float | None = None) -> SupportStiffness:
+    """Both fits of one side at ``op`` (speed, C_0, Delta I); ``k_inner``: one bearing's
+    inner-ring stiffness when already known (interpolated from a table), else solved."""
     outer = outer_ring_state(model, side, op.clearance, op.speed)
-    k_r = inner_ring_stiffness(model, side, op.interference, op.speed)
+    k_r = (inner_ring_stiffness(model, side, op.interference, op.speed) if k_inner is None
+           else k_inner)
     K_b, K_r = model.combine(outer.stiffness), model.combine(k_r)
     return SupportStiffness(side=side, bearing=model.bearing(side).name,
                             clearance=outer.clearance, k_outer=outer.stiffness, k_inner=k_r,
