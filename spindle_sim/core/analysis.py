@@ -8,7 +8,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.signal import get_window
 
 from . import dynamics as dyn
 from .params import RPM, OperatingPoint, SpindleModel
@@ -29,6 +28,7 @@ def amplitude_spectrum(x: np.ndarray, fs: float, window: str = 'hann'):
     n = x.size
     if n < 8:
         raise ValueError(f'spectrum needs at least 8 samples, got {n}')
+    from scipy.signal import get_window
     w = get_window(window, n, fftbins=True)
     X = np.fft.rfft((x - x.mean()) * w)
     amp = np.abs(X) * 2.0 / w.sum()
@@ -140,11 +140,13 @@ class OrbitExtent:
         """Samples (N, 2) of x and y."""
         if xy.shape[0] == 0:
             return
-        self.lo = np.minimum(self.lo, xy.min(axis=0))
-        self.hi = np.maximum(self.hi, xy.max(axis=0))
-        self.abs_max = np.maximum(self.abs_max, np.abs(xy).max(axis=0))
-        self.sum += xy.sum(axis=0)
-        self.n += xy.shape[0]
+        rows = np.ascontiguousarray(xy.T)           # (2, N): reductions along rows are fast
+        lo, hi = rows.min(axis=1), rows.max(axis=1)
+        self.lo = np.minimum(self.lo, lo)
+        self.hi = np.maximum(self.hi, hi)
+        self.abs_max = np.maximum(self.abs_max, np.maximum(-lo, hi))
+        self.sum += rows.sum(axis=1)
+        self.n += rows.shape[1]
 
     def summary(self) -> dict:
         out = {}

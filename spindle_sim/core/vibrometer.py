@@ -49,7 +49,6 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
-from scipy.signal import butter, firwin, kaiserord, lfilter, lfilter_zi, sosfilt, sosfilt_zi
 
 from .params import check_range
 
@@ -120,6 +119,7 @@ class Vibrometer:
         # speckle coefficients c[axis, h-1] = (speckle / h) e^(i theta): Horner in e^(i angle)
         self._speckle = (c.speckle / orders) * np.exp(1j * phases[1:].reshape(2, c.harmonics))
         self._noise = np.random.default_rng([c.seed, 1])
+        from scipy.signal import butter        # (scipy.signal: ~70 MB, only when used)
         self._sos = butter(c.filter_order, c.bandwidth, fs=c.sample_rate, output='sos')
         # transfer-function form is 3x faster on short blocks and accurate while the poles
         # stay well inside the unit circle; second-order sections otherwise
@@ -186,6 +186,7 @@ class Vibrometer:
         return hi.T
 
     def _lowpass(self, m: np.ndarray) -> np.ndarray:
+        from scipy.signal import lfilter, lfilter_zi, sosfilt, sosfilt_zi
         if self._zi is None:            # start at rest on the first sample: no start transient
             zi = sosfilt_zi(self._sos) if self._ba is None else lfilter_zi(*self._ba)
             self._zi = zi[..., None, :] * m[:, :1] if self._ba is None else (
@@ -305,6 +306,7 @@ class Decimator:
             out_rate = rate / m
             final = i == len(split) - 1
             stop = 0.6 * fd if final else out_rate - 0.4 * fd
+            from scipy.signal import firwin, kaiserord
             numtaps, beta = kaiserord(attenuation_db, (stop - 0.4 * fd) / (0.5 * rate))
             numtaps |= 1                        # odd: an integer delay
             taps = firwin(numtaps, 0.5 * (stop + 0.4 * fd), window=('kaiser', beta), fs=rate)

@@ -13,7 +13,6 @@ import math
 import threading
 
 import numpy as np
-from scipy.signal import get_window
 
 from ..core import analysis
 from ..core.vibrometer import Decimator, Vibrometer
@@ -125,6 +124,7 @@ class Measurement:
             return None
         key = (self.values['spectrum_window'], size)
         if self._window[0] != key:
+            from scipy.signal import get_window
             w = get_window(key[0], size, fftbins=True)
             self._window = (key, w, 2.0 / w.sum() * 1e6)        # amplitude in um
         _, w, scale = self._window

@@ -8,8 +8,9 @@ Threads, when started with :meth:`Simulation.start` (the node):
 ``integrate``  RK4 chunks (compiled, GIL released), ramps, changes and retunes at block
                boundaries (:class:`.integrator.Integrator`).
 ``publish``    the vibrometer model and decimation (:class:`.measurement.Measurement`), pacing
-               to the wall clock, messages to the sink: each decimated sample when it is due
-               (evenly paced, 1 ms apart at 1 kHz), each block when its last sample is due.
+               to the wall clock, messages to the sink: the decimated samples every 2 ms
+               (``PACE_SLOT_S``: evenly paced, each at most a slot after it is due, not ten
+               at once per block), each block when its last sample is due.
 ``stiffness``  the retune worker (:mod:`.worker`).
 
 :meth:`Simulation.run` does the same in the caller's thread, as fast as possible (headless).
@@ -39,6 +40,7 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
+PACE_SLOT_S = 0.002            # decimated samples go out in slots of this much simulated time
 
 
 class Simulation:
@@ -230,18 +232,32 @@ class Simulation:
         meas, dec_k, dec, ready = blk.meas, blk.dec_k, blk.dec, blk.ready
         write, ns = self.sink.write, self.clock.ns
         d = 0
+        slot = max(1, int(round(self.fs * PACE_SLOT_S)))
         for j0 in range(0, n, size):
             first = blk.first + j0
             last = first + min(size, n - j0) - 1
             try:
-                # each decimated sample when the sample completing it is due
+                lateness = None
+                # the decimated samples whose completing sample falls in one pacing slot, when
+                # the slot's last of them is due; the block's own slot waits for the block
                 while d < dec_k.size and ready[d] <= last:
-                    if paced and self._pace(int(ready[d]), first, count=False) is None:
-                        return False
-                    t = ns(int(dec_k[d]))
-                    write('decimated', self.v3(t, float(dec[0, d]), float(dec[1, d])), t)
-                    d += 1
-                lateness = self._pace(last, first, count=True) if paced else 0.0
+                    end = min(last, (int(ready[d]) - 1) // slot * slot + slot)
+                    e = d
+                    while e < dec_k.size and ready[e] <= end:
+                        e += 1
+                    if paced:
+                        if end == last:
+                            lateness = self._pace(last, first, count=True)
+                        elif self._pace(int(ready[e - 1]), first, count=False) is None:
+                            return False
+                        if end == last and lateness is None:
+                            return False
+                    for k in range(d, e):
+                        t = ns(int(dec_k[k]))
+                        write('decimated', self.v3(t, float(dec[0, k]), float(dec[1, k])), t)
+                    d = e
+                if lateness is None:
+                    lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
                     return False
                 stamp, t_last = ns(first), ns(last)
@@ -287,7 +303,9 @@ class Simulation:
             wait = deadline - time.monotonic()
             if wait <= 0:
                 break
-            if self._stop.wait(min(wait, WAIT_SLICE_S)):
+            # a plain sleep (cheaper than an Event wait, ~1000 a second), stop checked after
+            time.sleep(min(wait, WAIT_SLICE_S))
+            if self._stop.is_set():
                 return None
         lateness = time.monotonic() - deadline
         if count:
