@@ -19,7 +19,7 @@ CHECK = r"""
 import contextlib, importlib, io, os, tempfile, time
 from numba.core.dispatcher import Dispatcher
 
-MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics', 'spindle_sim.design.runner')
+MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics')
 UNUSED = {'spindle_sim.core.dynamics.rhs_at'}    # tests and benchmarks only
 
 

@@ -656,6 +656,48 @@ def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, h
                 extrema[i][:, :] = np.nan
 
 
+@numba.njit(cache=True, parallel=True)
+def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, status):
+    """Continue each case from ``y0[i]`` for ``nsteps[i]`` RK4 steps (0: skip), recording every
+    ``strides[i]``-th state into ``out[i]`` (phase 0 at the start: a section state)."""
+    for i in numba.prange(params.shape[0]):
+        if nsteps[i] == 0:
+            continue
+        p = params[i]
+        tab_l = np.empty((cells[i, 0], 4))
+        tab_r = np.empty((cells[i, 1], 4))
+        fill_tables(p, gc, hc, tab_l, tab_r)
+        y = y0[i].copy()
+        st, done = rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
+                             tab_r, out[i], strides[i])
+        status[i] = st
+
+
+def continue_cases(systems, starts, dt: float, nsteps, strides, threads=None):
+    """Continue many cases at constant speed from ``starts`` (S, 12), in parallel: every
+    ``strides[i]``-th state of ``nsteps[i]`` RK4 steps. Returns (states (S, rows, 12), status
+    (S,); -1 where nothing was run). Systems may come without tables (they are filled here)."""
+    S = len(systems)
+    params = np.stack([s.params for s in systems])
+    cells = np.array([[table_layout(s.get('cs_L'))[1], table_layout(s.get('cs_R'))[1]]
+                      for s in systems], dtype=np.int64)
+    omegas = np.array([s.speed for s in systems], dtype=float)
+    nsteps = np.asarray(nsteps, dtype=np.int64)
+    strides = np.asarray(strides, dtype=np.int64)
+    rows = nsteps // strides
+    out = np.zeros((S, int(rows.max(initial=1)) or 1, NSTATE))
+    status = np.full(S, -1, dtype=np.int64)
+    n_threads = int(threads) if threads else numba.get_num_threads()
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(n_threads, old if not threads else n_threads)))
+    try:
+        _tail_cases(params, cells, np.ascontiguousarray(starts, dtype=float), float(dt),
+                    omegas, nsteps, strides, systems[0].gc, systems[0].hc, out, status)
+    finally:
+        numba.set_num_threads(old)
+    return out, status
+
+
 def balance(costs, n_groups: int) -> np.ndarray:
     """Greedy longest-first partition of cases into ``n_groups`` of about equal total cost.
 

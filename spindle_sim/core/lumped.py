@@ -99,6 +99,9 @@ class LumpedRotor(RotorModel):
     def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
         return dyn.run_cases(systems, starts, n_rev, n_skip, dt, threads)
 
+    def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
+        return dyn.continue_cases(systems, starts, dt, nsteps, strides, threads)
+
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         self.station(station)
         return states[:, :2]

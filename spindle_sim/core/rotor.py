@@ -21,6 +21,7 @@ method                     what it gives
 ``substeps``               of RK4 steps per sample that it can
 ``integrate``              compiled fixed-step block integrator (releases the GIL)
 ``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
+``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
 ``probe``                  (N, 2) displacement (x, y) the probe sees at a station, from states
 ``orbit_size``             the probe orbit's extent from a sweep case's position extrema
 ``with_unbalance``         the same system with another unbalance (no rebuild)
@@ -106,6 +107,12 @@ class RotorModel(abc.ABC):
     @abc.abstractmethod
     def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
         """(sections (S, K, n_state), extrema (S, 2, n_dof), status (S,), steps (S,))."""
+
+    @abc.abstractmethod
+    def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
+        """Continue many cases at constant speed from ``starts`` (S, n_state), in parallel:
+        every ``strides[i]``-th state of ``nsteps[i]`` RK4 steps. (states (S, rows, n_state),
+        status (S,), -1 where ``nsteps[i]`` is 0)."""
 
     @abc.abstractmethod
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:

@@ -41,7 +41,6 @@ import numpy as np
 
 from ..core import analysis as an
 from ..core import dynamics as dyn
-from ..core.clearance import table_layout
 from ..core.params import validate_inputs
 from .grid import point_key
 
@@ -137,14 +136,12 @@ def tail_revolutions(motion, tail_revs: int) -> int:
     return p * math.ceil(tail_revs / p)
 
 
-def one_x(model, ops, res, settings: Settings, threads=None):
-    """(amplitudes (S, 2) m of 1X in x_r, y_r; tail revolutions (S,)) continuing each case of
+def one_x(model, ops, res, settings: Settings, threads=None, rotor=None):
+    """(amplitudes (S, 2) m of 1X at the probe; tail revolutions (S,)) continuing each case of
     ``res`` from its last section state. NaN where the run or its continuation failed."""
+    rotor = an._rotor(rotor)
     S = len(ops)
-    systems = an.systems_for(model, ops, tables=False)      # the same systems as the sweep's
-    params = np.stack([s.params for s in systems])
-    cells = np.array([[table_layout(s.get('cs_L'))[1], table_layout(s.get('cs_R'))[1]]
-                      for s in systems], dtype=np.int64)
+    systems = rotor.build_many(model, ops, tables=False)      # the same systems as the sweep's
     omegas = np.array([op.speed for op in ops])
     tails = np.array([tail_revolutions(m, settings.tail_revs) if res.status[k] == 0 else 0
                       for k, m in enumerate(res.motions)], dtype=np.int64)
@@ -152,44 +149,18 @@ def one_x(model, ops, res, settings: Settings, threads=None):
     strides = np.maximum(1, np.floor(steps_per_rev / settings.samples_per_rev)).astype(np.int64)
     nsteps = np.where(tails > 0, np.ceil(tails * steps_per_rev).astype(np.int64) + strides, 0)
     rows = nsteps // strides
-    out = np.zeros((S, int(rows.max(initial=1)) or 1, dyn.NSTATE))
-    status = np.full(S, -1, dtype=np.int64)
-    y0 = np.ascontiguousarray(res.sections[:, -1, :])
-    n_threads = int(threads) if threads else numba.get_num_threads()
-    old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(n_threads, old if not threads else n_threads)))
-    try:
-        _tail_cases(params, cells, y0, settings.dt, omegas, nsteps, strides, systems[0].gc,
-                    systems[0].hc, out, status)
-    finally:
-        numba.set_num_threads(old)
+    out, status = rotor.continue_cases(systems, np.ascontiguousarray(res.sections[:, -1, :]),
+                                       settings.dt, nsteps, strides, threads)
     amp = np.full((S, 2), math.nan)
     for k in range(S):
         if status[k] != dyn.STATUS_OK:
             continue
         fs = 1.0 / (settings.dt * strides[k])
         f_rot = omegas[k] / (2 * math.pi)
+        xy = rotor.probe(out[k, :rows[k]])
         for j in (0, 1):
-            x = out[k, :rows[k], j]
-            amp[k, j] = an.harmonic_fit(x, fs, f_rot, [1.0])[1.0][0]
+            amp[k, j] = an.harmonic_fit(xy[:, j], fs, f_rot, [1.0])[1.0][0]
     return amp, tails
-
-
-@numba.njit(cache=True, parallel=True)
-def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, status):
-    """Continue each case from ``y0[i]`` for ``nsteps[i]`` RK4 steps (0: skip), recording every
-    ``strides[i]``-th state into ``out[i]`` (phase 0 at the start: a section state)."""
-    for i in numba.prange(params.shape[0]):
-        if nsteps[i] == 0:
-            continue
-        p = params[i]
-        tab_l = np.empty((cells[i, 0], 4))
-        tab_r = np.empty((cells[i, 1], 4))
-        dyn.fill_tables(p, gc, hc, tab_l, tab_r)
-        y = y0[i].copy()
-        st, done = dyn.rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
-                                 tab_r, out[i], strides[i])
-        status[i] = st
 
 
 # --- batching -----------------------------------------------------------------------------------
