@@ -1,6 +1,6 @@
 """Benchmark of the spindle_sim node with its default settings, as a separate process.
 
-Prints: CPU use of the node at real_time_factor 1 (target <= 15 % of one core), overruns over
+Prints: CPU use of the node at real_time_factor 1 (target <= 10 % of one core), overruns over
 ``--seconds`` (default 60, target 0), the latency from a block's last sample to its delivery to a
 subscriber in this (another) process, and the real-time factor reached at real_time_factor 0
 while publishing (target >= 30).
@@ -149,11 +149,11 @@ def main(argv=None) -> int:
     lat = paced.get('latency', np.zeros(0)) * 1e3
     print(f'spindle_sim node, default settings (ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}, '
           f'{os.cpu_count()} cores)')
-    ok_cpu = paced['cpu'] <= 0.15
+    ok_cpu = paced['cpu'] <= 0.10
     ok_over = paced['overruns'] == 0
     ok_rtf = fast['rtf'] >= 30
     print(f'  CPU of the node at real_time_factor 1      {100 * paced["cpu"]:6.1f} % of one core'
-          f'   (target <= 15 %: {"ok" if ok_cpu else "MISSED"}; over {paced["wall"]:.0f} s,'
+          f'   (target <= 10 %: {"ok" if ok_cpu else "MISSED"}; over {paced["wall"]:.0f} s,'
           f' a subscriber to vibrometer/displacement attached)')
     print(f'  overruns over {paced["wall"]:.0f} s at real_time_factor 1   '
           f'{paced["overruns"]:6d}   (target 0: {"ok" if ok_over else "MISSED"})')

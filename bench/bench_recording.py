@@ -33,16 +33,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seconds', type=float, default=30.0)
     args = ap.parse_args()
-    from spindle_sim.core.params import load_model, validate_inputs
-    from spindle_sim.headless import HeadlessSettings, record
+    from spindle_sim.core.params import load_model
+    from spindle_sim.engine.headless import record, values_for
     from spindle_sim.measured import load
     with tempfile.TemporaryDirectory() as tmp:
         model = load_model()
-        op = validate_inputs(10000, 4, 10)
-        record(model, op, os.path.join(tmp, 'warm.mcap'), HeadlessSettings(duration=0.1))
+        values = values_for(model, speed_rpm=10000.0, clearance_um=4.0, interference_um=10.0)
+        record(model, values, os.path.join(tmp, 'warm.mcap'), 0.1)
         path = os.path.join(tmp, 'run60.mcap')
         t = time.perf_counter()
-        out = record(model, op, path, HeadlessSettings(duration=60.0))
+        out = record(model, values, path, 60.0)
         wall = time.perf_counter() - t
         print(f'headless simulate-and-record of 60 s at 100 kHz (10000 rpm, all topics): '
               f'{wall:.2f} s, {os.path.getsize(path) / 1e6:.0f} MB  [<= 10 s]')
