@@ -1,7 +1,6 @@
 """spindle-sim simulate --out: the node's recording made headless, read back independently."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +10,8 @@ from spindle_sim.cli import main
 from spindle_sim.core import dynamics as dy
 from spindle_sim.core.params import validate_inputs
 from spindle_sim.interface import TOPICS
+
+from bags import read_bag
 
 TYPES = {t.absolute: t.type for t in TOPICS}
 QOS = {t.absolute: t.qos for t in TOPICS}
@@ -25,25 +26,14 @@ def test_headless_file_matches_the_model_and_the_node_layout(tmp_path, capsys, m
     assert out['messages']['/vibrometer/displacement'] == 120
     assert out['messages']['/clock'] == 120 and out['messages']['/diagnostics'] == 1
     # rosbags: every sample, contiguous, equal to the core's trajectory (ideal vibrometer)
-    from rosbags.highlevel import AnyReader
-    xs, ns = [], []
-    with AnyReader([Path(path)]) as r:
-        assert {c.topic: c.msgtype for c in r.connections} == TYPES
-        for c in r.connections:
-            prof = yaml.safe_load(c.ext.offered_qos_profiles)[0] if isinstance(
-                c.ext.offered_qos_profiles, str) else None
-            if prof:
-                assert prof['reliability'] == QOS[c.topic].reliability
-        for conn, t, raw in r.messages():
-            if conn.topic == '/vibrometer/displacement':
-                m = r.deserialize(raw, conn.msgtype)
-                a = np.frombuffer(bytes(m.data), dtype=[('x', '<f8'), ('y', '<f8'),
-                                                        ('t', '<f8')])
-                t0 = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                ns.append(t0 + np.round(a['t'] * 1e9).astype(np.int64))
-                xs.append(a['x'])
-                assert t == ns[-1][-1]                  # logged when its last sample exists
-    ns, x = np.concatenate(ns), np.concatenate(xs)
+    bag = read_bag(path)
+    assert bag.types == TYPES
+    for topic, text in bag.qos.items():
+        if isinstance(text, str):
+            assert yaml.safe_load(text)[0]['reliability'] == QOS[topic].reliability
+    ends = bag.ns[999::1000]
+    assert list(ends) == bag.log_ns                 # logged when its last sample exists
+    ns, x = bag.ns, bag.xy[0]
     assert ns[0] == 10000 and np.all(np.diff(ns) == 10000) and x.size == 120000
     system = dy.build_system(model, validate_inputs(10000, 4, 10))
     tr = dy.simulate(system, 1.2)

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -39,6 +38,8 @@ from spindle_sim.engine import settings as S
 from spindle_sim.ros import messages as msgs
 from spindle_sim.ros.params import descriptor
 from spindle_sim.ros.node import SpindleSimNode
+
+from bags import read_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 100e3
@@ -117,21 +118,9 @@ def stop(node, lis, ex):
 # contiguity are checked on the node's own recording (lossless); bench/ measures the timing.
 def recorded(path):
     """(ns (N,), xy (2, N)) of every recorded displacement sample, and the other topics'
-    (log ns, CDR) lists, read with rosbags."""
-    from rosbags.highlevel import AnyReader
-    ns, xy, other = [], [], {}
-    with AnyReader([Path(path)]) as r:
-        for conn, t, raw in r.messages():
-            if conn.topic == '/vibrometer/displacement':
-                m = r.deserialize(raw, conn.msgtype)
-                a = np.frombuffer(bytes(m.data), dtype=[('x', '<f8'), ('y', '<f8'),
-                                                        ('t', '<f8')])
-                t0 = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                ns.append(t0 + np.round(a['t'] * 1e9).astype(np.int64))
-                xy.append(np.stack([a['x'], a['y']]))
-            else:
-                other.setdefault(conn.topic, []).append((t, r.deserialize(raw, conn.msgtype)))
-    return np.concatenate(ns), np.concatenate(xy, axis=1), other
+    (log ns, message) lists, read with rosbags."""
+    bag = read_bag(path)
+    return bag.ns, bag.xy, bag.other
 
 
 def test_streams_self_describing(ctx):
@@ -345,16 +334,8 @@ def test_descriptors_ranges_units_and_yaml_defaults():
         if spec.choices:
             assert d.additional_constraints == 'one of: ' + ', '.join(spec.choices)
     assert S.SPEC['sample_rate_hz'].read_only
-    with open(ROOT / 'config' / 'spindle_sim.yaml', encoding='utf-8') as f:
-        doc = yaml.safe_load(f)['/**']['ros__parameters']
-
-    def flat(d, prefix=''):
-        for k, v in d.items():
-            if isinstance(v, dict):
-                yield from flat(v, f'{prefix}{k}.')
-            else:
-                yield f'{prefix}{k}', v
-    from_yaml = dict(flat(doc))
+    from spindle_sim.engine.headless import params_file_values
+    from_yaml = params_file_values(ROOT / 'config' / 'spindle_sim.yaml')
     assert from_yaml == S.defaults()
     assert all(type(from_yaml[k]) is type(v) for k, v in S.defaults().items())
     m = load_model()

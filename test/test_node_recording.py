@@ -18,6 +18,8 @@ from spindle_sim.io.mcap_reader import BagReader, TruncatedMcapWarning
 from spindle_sim.io.recover import recover
 from test_node import NS, spin_until, start, stop
 
+from bags import read_bag
+
 TOPICS = {'/vibrometer/displacement': 'sensor_msgs/msg/PointCloud2',
           '/vibrometer/displacement_decimated': 'geometry_msgs/msg/Vector3Stamped',
           '/vibrometer/spectrum': 'std_msgs/msg/Float64MultiArray',
@@ -26,20 +28,9 @@ TOPICS = {'/vibrometer/displacement': 'sensor_msgs/msg/PointCloud2',
 
 
 def _rosbags_samples(path):
-    """(ns, x) of every displacement sample and per-topic counts, read by rosbags."""
-    from rosbags.highlevel import AnyReader
-    ns, xs, counts = [], [], {}
-    with AnyReader([Path(path)]) as r:
-        for conn, _, raw in r.messages():
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic == '/vibrometer/displacement':
-                m = r.deserialize(raw, conn.msgtype)
-                a = np.frombuffer(bytes(m.data), dtype=[('x', '<f8'), ('y', '<f8'), ('t', '<f8')])
-                t0 = m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
-                ns.append(t0 + np.round(a['t'] * 1e9).astype(np.int64))
-                xs.append(a['x'])
-        qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
-    return np.concatenate(ns), np.concatenate(xs), counts, qos
+    """(ns, x) of every displacement sample, per-topic counts and offered QoS (rosbags)."""
+    bag = read_bag(path)
+    return bag.ns, bag.xy[0], bag.counts, bag.qos
 
 
 def _mcap_samples(path):
