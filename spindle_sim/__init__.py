@@ -1,33 +1,55 @@
 """spindle_sim: vibration of a motorized-spindle rotor-bearing system with bearing fits.
 
 SI units inside (m, N, kg, s, rad, K); um, rpm and g mm only at the edges, named in the
-parameter (``clearance_um``, ``speed_rpm``). Imports point one way: ros and cli -> io, plots ->
-core; ``spindle_sim.core`` imports no rclpy, mcap or matplotlib.
+parameter (``clearance_um``, ``speed_rpm``). Imports point one way: cli / ros / design ->
+engine -> io, core; plots -> core. ``spindle_sim.core``, ``spindle_sim.engine`` and
+``spindle_sim.interface`` import no rclpy (a test checks it); ``spindle_sim.ros`` is the only
+rclpy importer.
 
-=============================  ==========================================================
-module                         responsibility
-=============================  ==========================================================
-``core.params``                frozen SI dataclasses, config loader, the one input validator
-``core.clearance``             outer-ring clearance fit: thermal clearance, vector contact
-                               force of the bore (Eqs. 1-5), outer-ring stiffness (Fig. 3)
-``core.interference``          inner-ring interference fit: Jones ball model, Hertz
-                               constants, inner-ring stiffness (Eqs. 7-17, Fig. 6)
-``core.stiffness``             both sides' support stiffness and damping, tables (Eqs. 6, 18)
-``core.calibrate``             fits what the paper leaves unknown to Figs. 3 and 6
-``core.dynamics``              6-DOF Eq. (19) with the vector bore contact; compiled RK4,
-                               Poincare kernel, parallel balanced sweeps, equilibrium, modes
-``core.analysis``              spectra, exact harmonics, orbits, Poincare classification,
-                               sweeps, bifurcation, steady runs
-``core.measure``               median-averaging filter, ranges, model-vs-measurement errors
-``io.cdr`` / ``io.msgdefs``    numpy CDR for the published types; rosbag2-style schemas
+==============================  ========================================================
+module                          responsibility
+==============================  ========================================================
+``interface``                   the node's topics (name, type, QoS, rate) and frame: one
+                                rclpy-free table for node, recorder, replay and tests
+``core.params``                 frozen SI dataclasses, config loader, input and run checks
+``core.clearance``              outer-ring clearance fit: thermal clearance, vector contact
+                                force of the bore (Eqs. 1-5), outer-ring stiffness (Fig. 3)
+``core.interference``           inner-ring interference fit: Jones ball model, Hertz
+                                constants, inner-ring stiffness (Eqs. 7-17, Fig. 6)
+``core.stiffness``              both sides' support stiffness and damping (Eqs. 6, 18)
+``core.calibrate``              fits what the paper leaves unknown to Figs. 3 and 6
+``core.rotor``                  the rotor-model interface and its registry
+``core.lumped``                 the paper's 6-DOF rotor (Eq. 19) as a rotor model
+``core.dynamics``               its compiled kernels: RK4 blocks, Poincare and tail runs,
+                                equilibrium, linearisation, step limits
+``core.analysis``               spectra, streaming harmonic fits and orbit extents,
+                                Poincare classification, sweeps, steady runs
+``core.measure``                median-averaging filter, ranges, model-vs-measurement errors
+``core.vibrometer``             the laser vibrometer: runout, speckle, noise, low-pass,
+                                quantization, clipping; the decimation filter
+``engine``                      the simulation engine shared by node, headless and CLI
+                                (its own table: settings, integrator, worker, measurement,
+                                diagnostics, messages, simulation, sinks, headless)
+``io.cdr`` / ``io.msgdefs``     numpy CDR for the published types; rosbag2-style schemas
 ``io.mcap_writer`` / ``_reader`` / ``recover``   rosbag2-compatible MCAP, crash recovery
-``io.csv_import``              measured vibrometer data from CSV exports and MCAP topics
-``plots``                      matplotlib figures (Agg), ``ax=None``, return the figure
-``figures``                    every paper-figure analogue and the paper-vs-model table
-``measured``                   ``analyze`` / ``compare`` of recorded and measured files
-``cli``                        ``spindle-sim`` subcommands, ``main(argv) -> int``
-``clitools``                   strict ``--json`` output (NaN as null), one-line error text
-=============================  ==========================================================
+``io.csv_import``               measured vibrometer data from CSV exports and MCAP topics
+``io.columns``                  CSV / NPY / NPZ columns written as they come
+``io.replay_source``            recordings and measured CSV as blocks to replay
+``ros.node``                    the ``spindle_sim`` node: parameters, publishers, sink
+``ros.params``                  ParameterDescriptors from the engine's spec table
+``ros.messages``                received rclpy messages back to arrays
+``ros.replay``                  ``spindle_replay``: recordings and measured data replayed
+``design``                      fit design over clearance x interference x speed (its own
+                                table)
+``plots``                       matplotlib figures (Agg), ``ax=None``, return the figure
+``figures``                     every paper-figure analogue and the paper-vs-model table
+``measured``                    ``analyze`` / ``compare`` of recorded and measured files
+``cli``                         ``spindle-sim`` subcommands (``cli.stiffness``,
+                                ``cli.dynamics``, ``cli.figures``, ``cli.measured``)
+``clitools``                    strict JSON (NaN as null), one-line file errors, versions
+``entry``                       console-script entry points, quiet about stop signals
+``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache
+==============================  ========================================================
 """
 
 __version__ = '0.1.0'

@@ -4,14 +4,30 @@ import subprocess
 import sys
 
 
-def test_core_imports_no_rclpy():
-    code = ('import sys, spindle_sim.core.params, spindle_sim.core.clearance, '
-            'spindle_sim.core.interference, spindle_sim.core.stiffness\n'
+CORE = ('params', 'clearance', 'interference', 'stiffness', 'calibrate', 'rotor', 'lumped',
+        'dynamics', 'analysis', 'measure', 'vibrometer')
+ENGINE = ('settings', 'integrator', 'worker', 'measurement', 'diagnostics', 'messages',
+          'simulation', 'sinks', 'headless')
+
+
+def _loaded(modules, banned):
+    code = (f'import sys, {", ".join(modules)}\n'
             'bad = [m for m in sys.modules if m.split(".")[0] in '
-            '("rclpy", "mcap", "matplotlib", "rosbags")]\n'
+            f'{tuple(banned)!r}]\n'
             'print(",".join(bad))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ''
+    return out.stdout.strip()
+
+
+def test_core_imports_no_rclpy():
+    assert _loaded([f'spindle_sim.core.{m}' for m in CORE] + ['spindle_sim.core.rotor'],
+                   ('rclpy', 'mcap', 'matplotlib', 'rosbags')) == ''
+
+
+def test_engine_and_interface_import_no_rclpy():
+    """The engine the node drives runs anywhere: no rclpy, no ROS message packages."""
+    assert _loaded([f'spindle_sim.engine.{m}' for m in ENGINE] + ['spindle_sim.interface'],
+                   ('rclpy', 'matplotlib', 'sensor_msgs', 'std_msgs', 'rcl_interfaces')) == ''
 
 
 def test_import_detector_can_fail():
