@@ -38,6 +38,7 @@ module                          responsibility
 ``ros.node``                    the ``spindle_sim`` node: parameters, publishers, sink
 ``ros.params``                  ParameterDescriptors from the engine's spec table
 ``ros.messages``                received rclpy messages back to arrays
+``ros.types``                   rclpy message classes and QoS from the table's words
 ``ros.replay``                  ``spindle_replay``: recordings and measured data replayed
 ``design``                      fit design over clearance x interference x speed (its own
                                 table)

@@ -17,12 +17,13 @@ from typing import Iterator
 import numpy as np
 import yaml
 
+from ..interface import TOPIC
 from . import cdr
 from .csv_import import MeasuredSeries, import_csv, import_mcap
 from .mcap_reader import BagReader
 
-DISPLACEMENT_TOPIC = '/vibrometer/displacement'
-CLOCK_TOPIC = '/clock'
+DISPLACEMENT_TOPIC = TOPIC['displacement'].absolute
+CLOCK_TOPIC = TOPIC['clock'].absolute
 FRAME_ID = 'spindle_shaft_end'
 
 
@@ -97,11 +98,9 @@ class MeasuredSource:
             raise ValueError(f'block_samples={block_samples}: allowed >= 1')
         self.series = series
         self.block = int(block_samples)
-        self.topics = {
-            DISPLACEMENT_TOPIC: TopicInfo(DISPLACEMENT_TOPIC, 'sensor_msgs/msg/PointCloud2',
-                                          'best_effort', 'volatile', 5),
-            CLOCK_TOPIC: TopicInfo(CLOCK_TOPIC, 'rosgraph_msgs/msg/Clock', 'reliable',
-                                   'volatile', 1)}
+        self.topics = {t.absolute: TopicInfo(t.absolute, t.type, t.qos.reliability,
+                                             t.qos.durability, t.qos.depth)
+                       for t in (TOPIC['displacement'], TOPIC['clock'])}   # as the node offers
 
     def extent(self) -> tuple[int | None, float | None]:
         """(messages, seconds): a displacement block and a /clock per block."""

@@ -22,7 +22,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
@@ -33,17 +33,14 @@ from ..engine.simulation import Simulation
 from ..engine.sinks import BackgroundSink, McapSink, resolve_path
 from ..interface import NODE_NAME, TOPICS
 from .params import descriptor
+from .types import message_class, qos_profile
 
 REASON_MAX = 300               # characters of a rejected value echoed in the reason
 
 
 def qos(topic) -> QoSProfile:
     """The rclpy QoSProfile of a topic of the interface table."""
-    q = topic.qos
-    return QoSProfile(depth=q.depth, reliability=ReliabilityPolicy.BEST_EFFORT
-                      if q.reliability == 'best_effort' else ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL
-                      if q.durability == 'transient_local' else DurabilityPolicy.VOLATILE)
+    return qos_profile(topic.qos.depth, topic.qos.reliability, topic.qos.durability)
 
 
 class SpindleSimNode(Node):
@@ -57,7 +54,7 @@ class SpindleSimNode(Node):
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._values = {s.name: self.get_parameter(s.name).value for s in S.SPECS}
         S.validate(self._values, list(self._values), self._model)   # ValueError: bad start
-        self.pubs = {t.key: self.create_publisher(_msg_type(t.type), t.name, qos(t))
+        self.pubs = {t.key: self.create_publisher(message_class(t.type), t.name, qos(t))
                      for t in TOPICS}
         self.recorder = None
         self.record_error = ''
@@ -191,12 +188,6 @@ class SpindleSimNode(Node):
         self._stop_recording()                 # finalize the file: summary and indexes
         if self.status_line and sys.stdout.isatty():
             sys.stdout.write('\n')
-
-
-def _msg_type(name: str):
-    import importlib
-    pkg, _, cls = name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), cls)
 
 
 def main(argv=None) -> int:

@@ -11,7 +11,6 @@ recorded clock then jumps back, as ``ros2 bag play --loop`` does).
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import threading
 import time
@@ -20,28 +19,14 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
 from ..io.replay_source import open_source
-
-
-def message_class(type_name: str):
-    """'sensor_msgs/msg/PointCloud2' (or 'sensor_msgs/PointCloud2') -> the rclpy class."""
-    parts = type_name.split('/')
-    pkg, name = parts[0], parts[-1]
-    try:
-        return getattr(importlib.import_module(f'{pkg}.msg'), name)
-    except (ImportError, AttributeError):
-        raise ValueError(f'message type {type_name!r} is not installed here') from None
+from .types import message_class, qos_profile
 
 
 def qos_of(info) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=info.depth,
-        reliability=(ReliabilityPolicy.BEST_EFFORT if info.reliability == 'best_effort'
-                     else ReliabilityPolicy.RELIABLE),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if info.durability == 'transient_local'
-                    else DurabilityPolicy.VOLATILE))
+    return qos_profile(info.depth, info.reliability, info.durability)
 
 
 class ReplayNode(Node):
