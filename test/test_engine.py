@@ -240,3 +240,34 @@ def test_a_first_start_says_it_is_compiling_before_it_does(model, monkeypatch):
     monkeypatch.setattr(type(rotor), 'integrator_cached', lambda self: True)
     Simulation(dict(S.defaults(), real_time_factor=0.0), model, Collect(), Said(), rotor)
     assert not any(s.startswith('compiling the integrator, first') for s in said)
+
+
+def _until(cond, timeout, what):
+    import time
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.01)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+def test_any_accepted_real_time_factor_paces_and_1_restores_it(model):
+    """Tiny factors (1e-300, the smallest double) pace without overflow and without stopping
+    the threads; back at 1.0 the stream moves again (the pacing waits in slices)."""
+    sim = Simulation(dict(S.defaults(), real_time_factor=1.0), model, Collect(), Log())
+    sim.start()
+    try:
+        _until(lambda: sim.stats['published_index'] > 5000, 60.0, 'the first blocks')
+        for tiny in (1e-300, 5e-324, 1e-6):
+            sim.apply({'real_time_factor': tiny})
+            i0 = sim.stats['published_index']
+            _until(lambda: sim.stats['published_index'] == i0 or sim._anchor is not None,
+                   10.0, 'the new pacing')
+            assert sim.running
+        sim.apply({'real_time_factor': 1.0})
+        i0 = sim.stats['published_index']
+        _until(lambda: sim.stats['published_index'] > i0 + 20000, 30.0, 'samples at 1.0')
+        assert sim.running
+    finally:
+        sim.stop()
