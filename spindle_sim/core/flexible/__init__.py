@@ -1,0 +1,1 @@
+"""Flexible rotor: FE Timoshenko shaft, rigid disks, bearings at their stations."""
