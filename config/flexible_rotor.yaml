@@ -74,8 +74,9 @@ unbalance:
     - {z: 0.160, share: 1.0, phase_deg: 0.0}
 
 reduction:
-  # Shaft modes kept: those of the shaft on its inner-ring springs (outer rings held) below
-  # cutoff_hz, plus static corrections for gravity; the outer rings stay physical. 8 kHz is
-  # well above the highest frequency the RK4 step must resolve at 100 kHz sampling and above
-  # 2X at 20000 rpm (667 Hz) by a factor ten.
-  cutoff_hz: 8000.0
+  # The band (Hz) in which the reduced model's frequencies are those of the full FE model within
+  # 0.5 % (tested). The shaft modes of the shaft on its inner-ring springs (outer rings held)
+  # are kept up to twice this (component-mode-synthesis rule), plus static corrections for
+  # gravity and the unbalance planes; the outer rings stay physical. 5 kHz covers 2X at
+  # 20000 rpm (667 Hz) eightfold and every ring-in-bore and rigid-rotor mode of the spindle.
+  cutoff_hz: 5000.0

@@ -27,13 +27,13 @@ def _freqs(rotor, fixed=()):
 def _timoshenko_pinned(L, d, di, n):
     """Exact n-th pinned-pinned frequency (Hz) of a uniform Timoshenko beam (lower branch)."""
     A = math.pi / 4 * (d * d - di * di)
-    I = math.pi / 64 * (d ** 4 - di ** 4)
+    Ia = math.pi / 64 * (d ** 4 - di ** 4)
     kGA = fe.cowper_kappa(d, di, NU) * E / (2 * (1 + NU)) * A
     k = n * math.pi / L
-    # (rho A w2 - kGA k^2)(rho I w2 - E I k^2 - kGA) - (kGA k)^2 = 0, quadratic in w2
-    a = RHO * A * RHO * I
-    b = -(RHO * A * (E * I * k * k + kGA) + kGA * k * k * RHO * I)
-    c = kGA * k * k * (E * I * k * k + kGA) - (kGA * k) ** 2
+    # (rho A w2 - kGA k^2)(rho Ia w2 - E Ia k^2 - kGA) - (kGA k)^2 = 0, quadratic in w2
+    a = RHO * A * RHO * Ia
+    b = -(RHO * A * (E * Ia * k * k + kGA) + kGA * k * k * RHO * Ia)
+    c = kGA * k * k * (E * Ia * k * k + kGA) - (kGA * k) ** 2
     w2 = (-b - math.sqrt(b * b - 4 * a * c)) / (2 * a)
     return math.sqrt(w2) / (2 * math.pi)
 
@@ -48,8 +48,9 @@ def test_pinned_pinned_timoshenko_beam_matches_the_exact_frequencies():
     assert f[:3] == pytest.approx(exact, rel=1e-3)
     # and the Timoshenko effects are really in: Euler-Bernoulli is 4-20 % higher here
     A = math.pi / 4 * (d * d - di * di)
-    I = math.pi / 64 * (d ** 4 - di ** 4)
-    eb = [(k * math.pi / L) ** 2 * math.sqrt(E * I / (RHO * A)) / (2 * math.pi) for k in (1, 2, 3)]
+    Ia = math.pi / 64 * (d ** 4 - di ** 4)
+    eb = [(k * math.pi / L) ** 2 * math.sqrt(E * Ia / (RHO * A)) / (2 * math.pi)
+          for k in (1, 2, 3)]
     assert all(e > 1.03 * x for e, x in zip(eb, exact))
 
 
@@ -57,8 +58,8 @@ def test_free_free_slender_beam_matches_euler_bernoulli():
     L, d = 1.0, 0.01                     # L/d = 100: Timoshenko within 0.2 % of Euler-Bernoulli
     rotor = _beam(L, d, 40)
     f = _freqs(rotor)
-    A, I = math.pi / 4 * d * d, math.pi / 64 * d ** 4
-    c = math.sqrt(E * I / (RHO * A)) / (2 * math.pi * L * L)
+    A, Ia = math.pi / 4 * d * d, math.pi / 64 * d ** 4
+    c = math.sqrt(E * Ia / (RHO * A)) / (2 * math.pi * L * L)
     exact = [bl ** 2 * c for bl in (4.730041, 7.853205, 10.995608)]
     assert f[:3] == pytest.approx(exact, rel=2e-3)
     eb = _freqs(_beam(L, d, 40, shear=False, rotary=False))

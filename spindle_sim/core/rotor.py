@@ -157,6 +157,7 @@ def register(cls):
 def rotor_model(name: str = 'lumped') -> RotorModel:
     """The rotor model called ``name``, ValueError naming the allowed ones."""
     from . import lumped  # noqa: F401  (registers itself)
+    from .flexible import model  # noqa: F401  (registers itself: issue 10)
     if name not in _MODELS:
         raise ValueError(f'rotor_model={name!r}: allowed {", ".join(sorted(_MODELS))}')
     return _MODELS[name]()
@@ -164,6 +165,7 @@ def rotor_model(name: str = 'lumped') -> RotorModel:
 
 def rotor_models() -> tuple:
     from . import lumped  # noqa: F401
+    from .flexible import model  # noqa: F401
     return tuple(sorted(_MODELS))
 
 

@@ -45,11 +45,11 @@ def cowper_kappa(outer_d: float, inner_d: float, nu: float) -> float:
     return 6.0 * r12 * (1.0 + nu) / (r12 * (7.0 + 6.0 * nu) + r2 * (20.0 + 12.0 * nu))
 
 
-def _plane_matrices(L, A, I, E, G_s, rho, kappa, shear=True, rotary=True):
+def _plane_matrices(L, A, Ia, E, G_s, rho, kappa, shear=True, rotary=True):
     """(K, M_t, M_r) of one plane, DOFs (w1, phi1, w2, phi2), phi the bending rotation that
     is dw/dz for a shear-rigid beam (Friswell et al. 2010, Sec. 5.4.5)."""
-    phi = 12.0 * E * I / (kappa * G_s * A * L * L) if shear else 0.0
-    k = E * I / ((1.0 + phi) * L ** 3)
+    phi = 12.0 * E * Ia / (kappa * G_s * A * L * L) if shear else 0.0
+    k = E * Ia / ((1.0 + phi) * L ** 3)
     K = k * np.array([[12.0, 6 * L, -12.0, 6 * L],
                       [6 * L, (4 + phi) * L * L, -6 * L, (2 - phi) * L * L],
                       [-12.0, -6 * L, 12.0, -6 * L],
@@ -69,7 +69,7 @@ def _plane_matrices(L, A, I, E, G_s, rho, kappa, shear=True, rotary=True):
     m8 = 3 - 15 * phi
     m9 = 4 + 5 * phi + 10 * phi ** 2
     m10 = 1 + 5 * phi - 5 * phi ** 2
-    Mr = rho * I / (30.0 * (1 + phi) ** 2 * L) * np.array(
+    Mr = rho * Ia / (30.0 * (1 + phi) ** 2 * L) * np.array(
         [[m7, m8 * L, -m7, m8 * L],
          [m8 * L, m9 * L * L, -m8 * L, -m10 * L * L],
          [-m7, -m8 * L, m7, -m8 * L],
@@ -91,9 +91,9 @@ def element_matrices(L: float, outer_d: float, inner_d: float, E: float, nu: flo
                      gyroscopic: bool = True) -> tuple:
     """(M, G, K), 8 x 8, of a uniform hollow Timoshenko shaft element (G per rad/s)."""
     A = math.pi / 4 * (outer_d ** 2 - inner_d ** 2)
-    I = math.pi / 64 * (outer_d ** 4 - inner_d ** 4)
+    Ia = math.pi / 64 * (outer_d ** 4 - inner_d ** 4)
     G_s = E / (2 * (1 + nu))
-    Kp, Mt, Mr = _plane_matrices(L, A, I, E, G_s, rho, cowper_kappa(outer_d, inner_d, nu),
+    Kp, Mt, Mr = _plane_matrices(L, A, Ia, E, G_s, rho, cowper_kappa(outer_d, inner_d, nu),
                                  shear, rotary)
     M = np.zeros((8, 8))
     K = np.zeros((8, 8))

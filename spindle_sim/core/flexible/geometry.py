@@ -11,7 +11,7 @@ from ..params import SpindleModel, config_dir
 from . import fe
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)          # hashed by identity (caches)
 class Geometry:
     """The parsed geometry file, SI (see config/flexible_rotor.yaml for every value's source)."""
 

@@ -1,0 +1,229 @@
+"""Compiled kernels of the reduced flexible rotor: right-hand side, RK4 blocks, Poincare runs.
+
+Reduced coordinates z (n of them; see :mod:`.model`): the first two are the shaft end's x, y,
+the last four the outer rings' x_bL, y_bL, x_bR, y_bR (physical). State = z then dz/dt. With
+the mass matrix already inverted into every operator (Minv = M_red^-1):
+
+    z'' = -AK z - (AC + omega AG) z' + bg + Bu (ux, uy) + Bb (F_bore,L, F_bore,R)
+
+AK = Minv K, AC = Minv C, AG = Minv G (gyroscopic, per rad/s of spin), bg = Minv f_gravity,
+Bu the unbalance planes (each rotated by its phase and weighted by its share) and Bb the ring
+columns of Minv; (ux, uy) = f (omega^2 e_phi + alpha e_phi') as in :mod:`..dynamics`, and the
+bore force is the tabulated vector contact law of :func:`..clearance.table_force`.
+
+Packed scalars ``p`` (indices I_*): unbalance f, and per support the table's c_s^2, 1 / h_s and
+reach smax (as the lumped kernels).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..clearance import table_force
+from ..dynamics import DIVERGENCE_LIMIT, FASTMATH, STATUS_BOUND, STATUS_NAN, STATUS_OK, \
+    _small_rotation
+
+P_NAMES = ('unbalance', 'cs_L', 'cs2_L', 'ihs_L', 'smax_L', 'cs_R', 'cs2_R', 'ihs_R', 'smax_R')
+(I_UNBALANCE, I_CS_L, I_CS2_L, I_IHS_L, I_SMAX_L, I_CS_R, I_CS2_R, I_IHS_R,
+ I_SMAX_R) = range(len(P_NAMES))
+CHECK = 64        # steps between divergence checks
+RESYNC = 4096     # steps between exact re-evaluations of the unbalance angle
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _rhs(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy):
+    """dy/dt of the state ``y`` into ``dy``; (c, s): cos, sin of the unbalance angle."""
+    n = bg.shape[0]
+    r = n - 4
+    fu = p[I_UNBALANCE]
+    ux = fu * (omega * omega * c - alpha * s)
+    uy = fu * (omega * omega * s + alpha * c)
+    bxl, byl = table_force(y[r], y[r + 1], 0.0, p[I_CS2_L], p[I_IHS_L], tab_l, 0.0, 0.0, bg,
+                           bg, 0.0, False)
+    bxr, byr = table_force(y[r + 2], y[r + 3], 0.0, p[I_CS2_R], p[I_IHS_R], tab_r, 0.0, 0.0, bg,
+                           bg, 0.0, False)
+    for i in range(n):
+        dy[i] = y[n + i]
+        a = (bg[i] + Bu[i, 0] * ux + Bu[i, 1] * uy + Bb[i, 0] * bxl + Bb[i, 1] * byl
+             + Bb[i, 2] * bxr + Bb[i, 3] * byr)
+        for j in range(2 * n):
+            a -= AKC[i, j] * y[j]
+        for j in range(n):
+            a -= omega * AG[i, j] * y[n + j]
+        dy[n + i] = a
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, AKC, AG, bg, Bu, Bb, tab_l,
+          tab_r, k1, k2, k3, k4, tmp):
+    """One RK4 step of ``y`` in place; k1 keeps f(y) at the step's start."""
+    m = y.shape[0]
+    h2 = 0.5 * dt
+    _rhs(y, c0, s0, w0, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k1)
+    for j in range(m):
+        tmp[j] = y[j] + h2 * k1[j]
+    _rhs(tmp, c1, s1, w1, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k2)
+    for j in range(m):
+        tmp[j] = y[j] + h2 * k2[j]
+    _rhs(tmp, c1, s1, w1, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k3)
+    for j in range(m):
+        tmp[j] = y[j] + dt * k3[j]
+    _rhs(tmp, c2, s2, w2, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k4)
+    d = dt / 6.0
+    for j in range(m):
+        y[j] += d * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+
+
+@numba.njit(cache=True, inline='always')
+def _status(y, p, n):
+    r = n - 4
+    big = 0.0
+    for j in range(2 * n):
+        if not math.isfinite(y[j]):
+            return STATUS_NAN
+    for j in (0, 1, r, r + 1, r + 2, r + 3):
+        big = max(big, abs(y[j]))
+    if big > DIVERGENCE_LIMIT:
+        return STATUS_BOUND
+    if (y[r] * y[r] + y[r + 1] * y[r + 1] - p[I_CS2_L] >= p[I_SMAX_L] or
+            y[r + 2] * y[r + 2] + y[r + 3] * y[r + 3] - p[I_CS2_R] >= p[I_SMAX_R]):
+        return STATUS_BOUND
+    return STATUS_OK
+
+
+@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
+def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, out,
+              stride):
+    """Advance ``y`` in place by ``nsteps`` RK4 steps (the lumped kernel's contract: the
+    unbalance angle phase0 + omega t + alpha t^2 / 2, every ``stride``-th state into ``out``;
+    returns (status, steps done); on failure ``y`` keeps the last good checked state)."""
+    m = y.shape[0]
+    n = m // 2
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    tmp = np.empty(m)
+    good = y.copy()
+    count = 0
+    k_out = 0
+    c0 = 1.0
+    s0 = 0.0
+    ch, sh = _small_rotation(0.5 * omega * dt)
+    cf, sf = _small_rotation(omega * dt)
+    for i in range(nsteps):
+        t = i * dt
+        w0 = omega + alpha * t
+        if i % RESYNC == 0:
+            ph = phase0 + omega * t + 0.5 * alpha * t * t
+            c0 = math.cos(ph)
+            s0 = math.sin(ph)
+        if alpha != 0.0:
+            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
+            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
+        c1 = c0 * ch - s0 * sh
+        s1 = s0 * ch + c0 * sh
+        c2 = c0 * cf - s0 * sf
+        s2 = s0 * cf + c0 * sf
+        _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, dt,
+              p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp)
+        c0 = c2
+        s0 = s2
+        if (i + 1) % CHECK == 0 or i + 1 == nsteps:
+            st = _status(y, p, n)
+            if st != STATUS_OK:
+                y[:] = good
+                return st, i + 1
+            good[:] = y
+        if stride > 0:
+            count += 1
+            if count == stride:
+                out[k_out, :] = y
+                k_out += 1
+                count = 0
+    return STATUS_OK, nsteps
+
+
+@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
+def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r,
+                 section, extrema):
+    """``n_rev`` revolutions at constant speed; the state at every revolution after ``n_skip``
+    into ``section`` (cubic Hermite), each position's min / max into ``extrema`` (2, n)."""
+    m = y.shape[0]
+    n = m // 2
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    tmp = np.empty(m)
+    y_old = np.empty(m)
+    f_old = np.empty(m)
+    f_new = np.empty(m)
+    for j in range(n):
+        extrema[0, j] = math.inf
+        extrema[1, j] = -math.inf
+    period = 2.0 * math.pi / omega
+    total = int(math.ceil(n_rev * period / dt)) + 1
+    ch, sh = _small_rotation(0.5 * omega * dt)
+    cf, sf = _small_rotation(omega * dt)
+    c0 = 1.0
+    s0 = 0.0
+    rev = 0
+    i = 0
+    for i in range(total):
+        t = i * dt
+        if i % RESYNC == 0:
+            c0 = math.cos(phase0 + omega * t)
+            s0 = math.sin(phase0 + omega * t)
+        c1 = c0 * ch - s0 * sh
+        s1 = s0 * ch + c0 * sh
+        c2 = c0 * cf - s0 * sf
+        s2 = s0 * cf + c0 * sf
+        y_old[:] = y
+        _step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, dt, p, AKC, AG, bg, Bu, Bb,
+              tab_l, tab_r, k1, k2, k3, k4, tmp)
+        f_old[:] = k1
+        c0 = c2
+        s0 = s2
+        if (i + 1) % CHECK == 0:
+            st = _status(y, p, n)
+            if st != STATUS_OK:
+                return st, i + 1
+        if rev >= n_skip:
+            for j in range(n):
+                extrema[0, j] = min(extrema[0, j], y[j])
+                extrema[1, j] = max(extrema[1, j], y[j])
+        t_new = t + dt
+        while rev < n_rev and (rev + 1) * period <= t_new:
+            if rev >= n_skip:
+                _rhs(y, c0, s0, omega, 0.0, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, f_new)
+                sfrac = ((rev + 1) * period - t) / dt
+                s2_ = sfrac * sfrac
+                s3_ = s2_ * sfrac
+                h00 = 2 * s3_ - 3 * s2_ + 1
+                h10 = (s3_ - 2 * s2_ + sfrac) * dt
+                h01 = -2 * s3_ + 3 * s2_
+                h11 = (s3_ - s2_) * dt
+                for j in range(m):
+                    section[rev - n_skip, j] = (h00 * y_old[j] + h10 * f_old[j] + h01 * y[j]
+                                                + h11 * f_new[j])
+            rev += 1
+        if rev >= n_rev:
+            break
+    return _status(y, p, n), min(i + 1, total)
+
+
+def rhs_at(y, phase, omega, alpha, system) -> np.ndarray:
+    """The compiled right-hand side at unbalance angle ``phase`` (for tests)."""
+    dy = np.empty_like(y)
+    _rhs_at(np.asarray(y, dtype=float), math.cos(phase), math.sin(phase), omega, alpha,
+            *system.kernel_args, dy)
+    return dy
+
+
+@numba.njit(cache=True)
+def _rhs_at(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy):
+    _rhs(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy)
