@@ -13,10 +13,11 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 setup: $(VENV)/.installed
 
 # The warmup fills numba's cache (up to ~30 s, once), so that the first start is quick.
-$(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
+$(VENV)/.installed: requirements.txt requirements-test.txt setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q -r requirements-test.txt   # ROSS, for test/test_flexible_ross.py
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	$(PY) -m spindle_sim.warmup
 	touch $@
