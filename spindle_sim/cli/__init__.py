@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import dynamics, figures, measured, stiffness
+from . import campbell, dynamics, figures, measured, stiffness
 
 PROG = 'spindle-sim'
 
@@ -34,6 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     dynamics.add_parsers(sub)
     figures.add_parsers(sub)
     measured.add_parsers(sub)
+    campbell.add_parsers(sub)
     add_fit_design(sub)
     p = sub.add_parser('mcap-recover', help='rewrite a truncated MCAP into a complete one',
                        description='Copy every complete message of a truncated or unfinished '
