@@ -1,0 +1,33 @@
+"""spindle-sim campbell: strict JSON, crossings that are crossings, the PNG."""
+
+import json
+
+import numpy as np
+
+from spindle_sim.cli import main
+from spindle_sim.core.flexible.campbell import critical_speeds
+
+
+def test_critical_speeds_are_where_a_line_crosses_1x_and_2x():
+    speeds = np.array([0.0, 6000.0, 12000.0])
+    fwd = np.array([[150.0], [150.0], [150.0]])          # 1X at 9000 rpm, 2X at 4500 rpm
+    crit = critical_speeds(speeds, fwd, np.full((3, 1), np.nan))
+    assert [round(c['speed_rpm']) for c in crit] == [4500, 9000]
+    assert [c['order'] for c in crit] == [2.0, 1.0]
+
+
+def test_campbell_cli_flexible_json_and_png(tmp_path, capsys):
+    png = tmp_path / 'c.png'
+    assert main(['campbell', '--rotor', 'flexible', '--speed-rpm', '4000', '20000', '5',
+                 '--json', '--output', str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['rotor'] == 'flexible' and len(out['forward_hz']) == 5
+    for c in out['critical']:
+        assert 4000 <= c['speed_rpm'] <= 20000
+        assert abs(c['frequency_hz'] - c['order'] * c['speed_rpm'] / 60) < 1e-6
+    assert png.stat().st_size > 1000
+
+
+def test_campbell_cli_refuses_a_bad_grid(capsys):
+    assert main(['campbell', '--speed-rpm', '1000', '2000', '1.5']) == 2
+    assert 'speed count' in capsys.readouterr().err
