@@ -13,11 +13,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 setup: $(VENV)/.installed
 
 # The warmup fills numba's cache (up to ~30 s, once), so that the first start is quick.
-$(VENV)/.installed: requirements.txt requirements-test.txt setup.py setup.cfg package.xml
+$(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
-	$(PY) -m pip install -q -r requirements-test.txt   # ROSS, for test/test_flexible_ross.py
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	$(PY) -m spindle_sim.warmup
 	touch $@
@@ -31,7 +30,12 @@ run: setup
 lint: setup
 	$(VENV)/bin/ruff check spindle_sim test bench launch setup.py
 
-test: lint
+# test-only: ROSS, the independent reference of test/test_flexible_ross.py (not needed to run)
+$(VENV)/.installed-test: requirements-test.txt $(VENV)/.installed
+	$(PY) -m pip install -q -r requirements-test.txt
+	touch $@
+
+test: lint $(VENV)/.installed-test
 	$(PY) -m pytest -q test
 
 bench: setup

@@ -108,11 +108,23 @@ class RotorModel(abc.ABC):
     def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
         """(sections (S, K, n_state), extrema (S, 2, n_dof), status (S,), steps (S,))."""
 
-    @abc.abstractmethod
     def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
-        """Continue many cases at constant speed from ``starts`` (S, n_state), in parallel:
-        every ``strides[i]``-th state of ``nsteps[i]`` RK4 steps. (states (S, rows, n_state),
-        status (S,), -1 where ``nsteps[i]`` is 0)."""
+        """Continue many cases at constant speed from ``starts`` (S, n_state): every
+        ``strides[i]``-th state of ``nsteps[i]`` RK4 steps. (states (S, rows, n_state),
+        status (S,), -1 where ``nsteps[i]`` is 0). This default runs them one after the other
+        through :meth:`integrate` (systems of :meth:`build_many` with ``tables=True``); a model
+        may run them in parallel."""
+        nsteps = np.asarray(nsteps, dtype=np.int64)
+        strides = np.asarray(strides, dtype=np.int64)
+        rows = nsteps // strides
+        out = np.zeros((len(systems), int(rows.max(initial=1)) or 1, self.n_state))
+        status = np.full(len(systems), -1, dtype=np.int64)
+        for i, system in enumerate(systems):
+            if nsteps[i] > 0:
+                y = np.array(starts[i], dtype=float)
+                status[i] = self.integrate(y, dt, int(nsteps[i]), 0.0, system.speed, 0.0,
+                                           system, out[i], int(strides[i]))[0]
+        return out, status
 
     @abc.abstractmethod
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
@@ -153,6 +165,9 @@ def kernel_cached(dispatcher) -> bool | None:
 
 
 _MODELS = {}
+# where each model registers itself: imported when the model is first asked for, so that using
+# one model never imports (nor compiles) another
+_MODULES = {'lumped': 'spindle_sim.core.lumped', 'flexible': 'spindle_sim.core.flexible.model'}
 
 
 def register(cls):
@@ -163,17 +178,17 @@ def register(cls):
 
 def rotor_model(name: str = 'lumped') -> RotorModel:
     """The rotor model called ``name``, ValueError naming the allowed ones."""
-    from . import lumped  # noqa: F401  (registers itself)
-    from .flexible import model  # noqa: F401  (registers itself: issue 10)
+    if name not in _MODULES:
+        raise ValueError(f'rotor_model={name!r}: allowed {", ".join(rotor_models())}')
     if name not in _MODELS:
-        raise ValueError(f'rotor_model={name!r}: allowed {", ".join(sorted(_MODELS))}')
+        import importlib
+        importlib.import_module(_MODULES[name])
     return _MODELS[name]()
 
 
 def rotor_models() -> tuple:
-    from . import lumped  # noqa: F401
-    from .flexible import model  # noqa: F401
-    return tuple(sorted(_MODELS))
+    """The names of the rotor models."""
+    return tuple(sorted(_MODULES))
 
 
 __all__ = ['RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK']
