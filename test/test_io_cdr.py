@@ -167,11 +167,11 @@ def test_large_arrays_use_buffers_not_python_loops():
 
 def test_decode_rejects_bad_payloads():
     good = cdr.encode(None, cdr.spectrum_array([1.0, 2.0, 3.0]))
-    with pytest.raises(ValueError, match='truncated|overruns'):
+    with pytest.raises(ValueError, match='Float64MultiArray: malformed CDR payload of 65 bytes'):
         cdr.decode('std_msgs/msg/Float64MultiArray', good[:-3])
     with pytest.raises(ValueError, match='encapsulation'):
         cdr.decode('std_msgs/msg/Float64MultiArray', b'\x00\x00\x00\x00' + good[4:])
-    with pytest.raises(ValueError, match='trailing'):
+    with pytest.raises(ValueError, match='malformed CDR payload: 16 trailing bytes'):
         cdr.decode('std_msgs/msg/Float64MultiArray', good + b'\x00' * 16)
     with pytest.raises(ValueError):
         cdr.decode('std_msgs/msg/Float64MultiArray', b'\x00\x01')

@@ -1,9 +1,18 @@
-"""Repair an unfinished MCAP recording (writer killed, disk full, copy cut short).
+"""Repair an unfinished or damaged MCAP recording (writer killed, disk full, copy cut, bad sector).
 
-:func:`recover` reads every complete message of the source (scanning it when it has no usable
-summary) and writes them, with the source's schemas and channel metadata verbatim, to a new,
-complete, indexed file with a fresh ``rosbag2`` metadata record. The source is never modified;
-the output appears under its name only once it is complete (written beside it, then renamed).
+:func:`recover` reads the source record by record (``mcap``'s non-seeking reader, through
+:meth:`~spindle_sim.io.mcap_reader.BagReader.records`) and writes every message it can read, with
+the source's schemas and channel metadata verbatim, to a new, complete, indexed file with a fresh
+``rosbag2`` metadata record. As the official ``mcap recover`` does, a damaged chunk (CRC
+mismatch, does not decompress, malformed records inside) is skipped and reading goes on; reading
+stops only where the file is cut off or a record's framing is broken. What was skipped is
+reported: each chunk's offset and reason, and the messages it held per topic (from the message
+index records that follow it, when they are intact). The source is never modified; the output
+appears under its name only once it is complete (written beside it, then renamed).
+
+What this adds to the libraries: ``mcap`` has no recovery in Python (its readers stop at the
+first damaged chunk), and the Go CLI is not obtainable here; the output keeps rosbag2's layout
+(:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the report says what was lost.
 
 ``mcap_recover_main(argv)`` is the command line (``spindle-sim mcap-recover IN OUT [--json]``).
 """
@@ -13,10 +22,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import warnings
 from dataclasses import asdict, dataclass, field
 
-from .mcap_reader import BagReader, McapFormatError, TruncatedMcapWarning
+from mcap.records import Chunk, Message, MessageIndex
+
+from .mcap_reader import BagReader, McapFormatError
 from .mcap_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter, RecordingError
 
 __all__ = ['RecoverResult', 'mcap_recover_main', 'recover']
@@ -37,6 +47,9 @@ class RecoverResult:
     source_truncated: bool = False
     stopped_at: int | None = None  # byte offset in the source where reading stopped
     reason: str = ''
+    # damaged chunks skipped: {'offset', 'reason', 'topics': {topic: messages}}
+    skipped_chunks: list[dict] = field(default_factory=list)
+    skipped_messages: dict[str, int] = field(default_factory=dict)  # topic -> messages lost
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -51,7 +64,7 @@ def _same_file(a: str, b: str) -> bool:
 
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str = 'none',
             chunk_size: int = DEFAULT_CHUNK_SIZE) -> RecoverResult:
-    """Rewrite ``src`` (complete or not) into a complete MCAP at ``dst``; returns the counts.
+    """Rewrite ``src`` (complete, cut or damaged) into a complete MCAP at ``dst``.
 
     Raises :class:`~spindle_sim.io.mcap_reader.McapFormatError` (ValueError) for input that is
     not a ROS 2 MCAP file and :class:`~spindle_sim.io.mcap_writer.RecordingError` (OSError) if
@@ -66,7 +79,6 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
                        f'.{os.path.basename(dst)}.recovering-{os.getpid()}')
     with BagReader(src) as reader:
         distro, custom = 'jazzy', None
-        meta = None
         try:
             meta = reader.bag_metadata()
         except Exception:  # a damaged metadata record must not stop a recovery
@@ -78,29 +90,40 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
         writer = BagWriter(tmp, compression=compression, chunk_size=chunk_size, fsync=True,
                            ros_distro=distro, custom_data=custom,
                            metadata_file_name=os.path.basename(dst))
+        st = reader.status
         try:
-            mapped: dict[int, str] = {}
-
-            def channel(cid: int) -> str:
-                topic = mapped.get(cid)
-                if topic is None:
-                    ch = reader.channels[cid]
-                    if ch.topic not in writer.topics:
-                        schema = reader.schemas[ch.schema_id]
-                        writer.add_channel_raw(ch.topic, schema.name, schema.encoding,
-                                               schema.data, ch.message_encoding, ch.metadata)
-                    topic = mapped[cid] = ch.topic
-                return topic
+            def topic_of(cid: int) -> str:
+                ch = reader.channels[cid]
+                if ch.topic not in writer.topics:
+                    schema = reader.schemas[ch.schema_id]
+                    writer.add_channel_raw(ch.topic, schema.name, schema.encoding, schema.data,
+                                           ch.message_encoding, ch.metadata)
+                return ch.topic
 
             counts: dict[str, int] = {}
-            with warnings.catch_warnings():
-                warnings.simplefilter('ignore', TruncatedMcapWarning)
-                for m in reader.messages(raw=True):
-                    topic = channel(m.channel_id)
-                    writer.write(topic, m.data, m.log_time, m.publish_time)
+            skipped: list[dict] = []
+            lost: dict[str, int] | None = None
+            for _, rec in reader.records(skip_damaged=True):
+                if len(skipped) < len(st.damaged_chunks):  # a chunk was skipped just now
+                    skipped += [{'offset': at, 'reason': why, 'topics': {}}
+                                for at, why in st.damaged_chunks[len(skipped):]]
+                    lost = skipped[-1]['topics']
+                elif not isinstance(rec, MessageIndex):
+                    lost = None
+                if isinstance(rec, Message):
+                    topic = topic_of(rec.channel_id)
+                    writer.write(topic, rec.data, rec.log_time, rec.publish_time)
                     counts[topic] = counts.get(topic, 0) + 1
+                elif isinstance(rec, MessageIndex) and lost is not None and rec.records:
+                    ch = reader.channels.get(rec.channel_id)
+                    name = ch.topic if ch else f'channel {rec.channel_id}'
+                    lost[name] = lost.get(name, 0) + len(rec.records)
+                elif isinstance(rec, Chunk):
+                    lost = None
+            skipped += [{'offset': at, 'reason': why, 'topics': {}}
+                        for at, why in st.damaged_chunks[len(skipped):]]
             for cid in sorted(reader.channels):
-                channel(cid)
+                topic_of(cid)
             writer.close()
             os.replace(tmp, dst)
         except BaseException:
@@ -113,12 +136,16 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             except OSError:
                 pass
             raise
-        st = reader.status
+        lost_total: dict[str, int] = {}
+        for s in skipped:
+            for topic, n in s['topics'].items():
+                lost_total[topic] = lost_total.get(topic, 0) + n
         return RecoverResult(
             src=src, dst=dst, messages=sum(counts.values()), topics=counts,
             channels=len(writer.topics), chunks_read=st.chunks, source_size=st.file_size,
-            source_complete=st.complete and not st.truncated, source_truncated=st.truncated,
-            stopped_at=st.stopped_at, reason=st.reason)
+            source_complete=st.complete and not st.truncated and not skipped,
+            source_truncated=st.truncated, stopped_at=st.stopped_at, reason=st.reason,
+            skipped_chunks=skipped, skipped_messages=lost_total)
 
 
 def _parser(prog: str = 'spindle-sim mcap-recover') -> argparse.ArgumentParser:
@@ -151,9 +178,13 @@ def mcap_recover_main(argv: list[str] | None = None,
     if args.json:
         print_json(res.as_dict(), indent=2, sort_keys=True)
     else:
-        state = ('complete' if res.source_complete else
+        state = ('complete' if not res.source_truncated else
                  f'cut off at byte {res.stopped_at} of {res.source_size} ({res.reason})')
         print(f'{res.src}: {state}')
+        for s in res.skipped_chunks:
+            lost = ', '.join(f'{t} {n}' for t, n in sorted(s['topics'].items())) or 'unknown'
+            print(f'  skipped the damaged chunk at byte {s["offset"]} ({s["reason"]}), '
+                  f'messages lost: {lost}')
         print(f'{res.dst}: {res.messages} messages on {res.channels} topics')
         for topic, n in sorted(res.topics.items()):
             print(f'  {topic}: {n}')
