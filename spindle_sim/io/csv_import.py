@@ -134,8 +134,9 @@ def _read_text(path: str) -> tuple[str, str]:
 def _detect(lines: list[str], delimiter: str | None,
             decimal: str | None) -> tuple[str, str, int]:
     """Delimiter, decimal mark and index of the first numeric row (from a sample of rows)."""
-    nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
-    sample = nonblank[:200] + nonblank[-200:]
+    head = [i for i in range(min(len(lines), 300)) if lines[i].strip()][:60]
+    tail = [i for i in range(len(lines) - 1, max(len(lines) - 300, -1), -1) if lines[i].strip()]
+    sample = head + tail[:40][::-1]
     cands = [delimiter] if delimiter else list(_DELIMS)
     best = None
     for d in cands:
@@ -147,7 +148,7 @@ def _detect(lines: list[str], delimiter: str | None,
     if best is None:
         raise ValueError('no numeric data rows found (is this a CSV export of samples?)')
     _, d, dec, _ = best
-    first = next(i for i in nonblank if _numeric_row(lines[i], d, dec))
+    first = next(i for i, ln in enumerate(lines) if ln.strip() and _numeric_row(ln, d, dec))
     return d, dec, first
 
 
@@ -201,7 +202,10 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         text, enc = _read_text(path)
     except OSError as exc:
         raise OSError(exc.errno, f'cannot read the measured data: {exc.strerror}', path) from exc
-    lines = text.splitlines()
+    # (split on \n, faster than splitlines; CRLF leaves a \r that stripping removes)
+    lines = text.split('\n') if '\n' in text else text.splitlines()
+    if lines and not lines[-1]:
+        lines.pop()
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
@@ -314,42 +318,63 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         notes.append('delimiter ' + {';': 'semicolon', '\t': 'tab', ' ': 'space'}[delim]
                      + (', decimal comma' if dec == ',' else ''))
 
-    # -- rows
+    # -- rows: numpy parses the body; only a file that fails is looked at line by line
     want = [ti] + cols
-    rows: list[list[float]] = []
-    line_nos: list[int] = []
+    body = lines[first_data:]
+    width = body[0].count(delim)
+    in_body = text.count(delim) - sum(ln.count(delim) for ln in lines[:first_data])
+    row_line = None  # line index of each body row, when blank lines are left out
+    if not all(body) or delim == ' ' or in_body != width * len(body):
+        row_line = [i for i, ln in enumerate(body, start=first_data) if ln.strip()]
+        body = [lines[i] for i in row_line]
+    # (with a decimal comma the delimiter is ';' or a tab)
+    text_rows = '\n'.join(body).replace(',', '.').split('\n') if dec == ',' else body
+
+    def line_of(k: int) -> int:
+        return (first_data + k if row_line is None else row_line[k]) + 1
+
     defect: tuple[int, str] | None = None
-    data_lines = [(i, ln) for i, ln in enumerate(lines[first_data:], start=first_data)
-                  if ln.strip()]
-    for k, (i, ln) in enumerate(data_lines):
+    for k, ln in enumerate(body if row_line is not None else ()):
         f = _split(ln, delim)
-        while len(f) > ncols and f[-1] == '':
-            f.pop()
-        if len(f) != ncols:
-            defect = (i + 1, f'ragged row: {len(f)} fields, the data has {ncols}')
+        if len(f) != ncols and len(_trim(f)) != ncols:
+            defect = (k, f'ragged row: {len(f)} fields, the data has {ncols}')
             break
-        try:
-            vals = [float(f[j].replace(',', '.') if dec == ',' else f[j]) for j in want]
-        except ValueError:
-            bad = next(j for j in want if not _is_number(f[j], dec))
-            defect = (i + 1, f'column {names[bad]!r}: {f[bad]!r} is not a number')
-            break
-        if not all(np.isfinite(vals)):
-            bad = want[next(j for j, v in enumerate(vals) if not np.isfinite(v))]
-            defect = (i + 1, f'column {names[bad]!r}: {f[bad]!r} is not a finite number')
-            break
-        rows.append(vals)
-        line_nos.append(i + 1)
+
+    def parse(end: int) -> np.ndarray:
+        return np.loadtxt(text_rows[:end], delimiter=None if delim == ' ' else delim,
+                          usecols=want, comments=None, quotechar='"', dtype=np.float64, ndmin=2)
+    try:
+        arr = parse(len(body) if defect is None else defect[0])
+    except ValueError as exc:
+        for k, ln in enumerate(text_rows):
+            f = _split(ln, delim)
+            if len(f) <= max(want):
+                defect = (k, f'ragged row: {len(f)} fields, the data has {ncols}')
+                break
+            j = next((j for j in want if not _is_number(f[j], '.')), None)
+            if j is not None:
+                defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a '
+                          'number')
+                break
+        else:
+            raise ValueError(f'{path}:{line_of(0)}: the rows do not parse: {exc}') from None
+        arr = parse(defect[0])
+    finite = np.isfinite(arr)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite.all(axis=1))[0])
+        j = want[int(np.flatnonzero(~finite[k])[0])]
+        defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a finite number')
+        arr = arr[:k]
     if defect is not None:
         # A bad last line is what an interrupted export leaves: use the rows before it.
-        cut_last = defect[0] == data_lines[-1][0] + 1 and 'finite' not in defect[1]
-        if on_error == 'truncate' or (cut_last and rows):
-            warns.append(f'line {defect[0]}: {defect[1]}; used the {len(rows)} rows before it')
+        line = line_of(defect[0])
+        cut_last = defect[0] == len(body) - 1 and 'finite' not in defect[1]
+        if on_error == 'truncate' or (cut_last and len(arr)):
+            warns.append(f'line {line}: {defect[1]}; used the {len(arr)} rows before it')
         else:
-            raise ValueError(f'{path}:{defect[0]}: {defect[1]}')
-    if len(rows) < 2:
+            raise ValueError(f'{path}:{line}: {defect[1]}')
+    if len(arr) < 2:
         raise ValueError(f'{path}: fewer than 2 usable samples')
-    arr = np.asarray(rows, dtype=np.float64)
     t = arr[:, 0] * tfac
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0)
@@ -357,12 +382,12 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         j = int(bad[0]) + 1
         msg = (f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})')
         if on_error == 'truncate':
-            warns.append(f'line {line_nos[j]}: {msg}; used the {j} rows before it')
+            warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
             arr, t, dt = arr[:j], t[:j], dt[:j - 1]
             if j < 2:
-                raise ValueError(f'{path}:{line_nos[j]}: {msg}')
+                raise ValueError(f'{path}:{line_of(j)}: {msg}')
         else:
-            raise ValueError(f'{path}:{line_nos[j]}: {msg}')
+            raise ValueError(f'{path}:{line_of(j)}: {msg}')
     x = arr[:, 1] * factors[0]
     y = arr[:, 2] * factors[1] if len(cols) > 1 else None
     return _finish(t, x, y, path, notes, warns)
