@@ -35,8 +35,9 @@ def main() -> int:
     v3 = cdr.Vector3Stamped(cdr.Header(cdr.Time(1, 2), 'spindle_shaft_end'),
                             cdr.Vector3(1.0, 2.0, 0.0))
     spec = cdr.spectrum_array(rng.random(2049))
+    kvs = [cdr.KeyValue(f'k{i}', '1.5') for i in range(12)]
     diag = cdr.DiagnosticArray(cdr.Header(cdr.Time(1, 2), ''), [cdr.DiagnosticStatus(
-        1, 'spindle_sim: spindle', 'ok', 'sim', [cdr.KeyValue(f'k{i}', '1.5') for i in range(12)])])
+        1, 'spindle_sim: spindle', 'ok', 'sim', kvs)])
     clock = cdr.Clock(cdr.Time(3, 4))
     packer = cdr.Vector3StampedPacker('spindle_shaft_end')
     cp = M.CloudPacker('spindle_shaft_end', 1e5)

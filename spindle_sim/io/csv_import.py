@@ -333,30 +333,25 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     def line_of(k: int) -> int:
         return (first_data + k if row_line is None else row_line[k]) + 1
 
-    defect: tuple[int, str] | None = None
-    for k, ln in enumerate(body if row_line is not None else ()):
-        f = _split(ln, delim)
-        if len(f) != ncols and len(_trim(f)) != ncols:
-            defect = (k, f'ragged row: {len(f)} fields, the data has {ncols}')
-            break
+    def first_bad() -> tuple[int, str] | None:
+        for k, ln in enumerate(text_rows):
+            f = _split(ln, delim)
+            if len(f) != ncols and len(_trim(f)) != ncols:
+                return k, f'ragged row: {len(f)} fields, the data has {ncols}'
+            j = next((j for j in want if not _is_number(f[j], '.')), None)
+            if j is not None:
+                return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
+        return None
 
     def parse(end: int) -> np.ndarray:
         return np.loadtxt(text_rows[:end], delimiter=None if delim == ' ' else delim,
                           usecols=want, comments=None, quotechar='"', dtype=np.float64, ndmin=2)
+    defect = first_bad() if row_line is not None else None  # (ragged rows parse with usecols)
     try:
         arr = parse(len(body) if defect is None else defect[0])
     except ValueError as exc:
-        for k, ln in enumerate(text_rows):
-            f = _split(ln, delim)
-            if len(f) <= max(want):
-                defect = (k, f'ragged row: {len(f)} fields, the data has {ncols}')
-                break
-            j = next((j for j in want if not _is_number(f[j], '.')), None)
-            if j is not None:
-                defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a '
-                          'number')
-                break
-        else:
+        defect = first_bad()
+        if defect is None:
             raise ValueError(f'{path}:{line_of(0)}: the rows do not parse: {exc}') from None
         arr = parse(defect[0])
     finite = np.isfinite(arr)

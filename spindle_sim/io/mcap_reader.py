@@ -1,4 +1,4 @@
-"""Read ROS 2 MCAP files, complete or cut short, without a ROS runtime, through the ``mcap`` library.
+"""Read ROS 2 MCAP files, complete or cut short, without a ROS runtime, through ``mcap``.
 
 A complete file (footer, summary with chunk indexes) is read by ``mcap``'s ``SeekingReader``
 (chunk CRCs checked) in log-time order. A file without a usable summary (the writer was killed,

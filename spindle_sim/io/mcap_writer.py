@@ -20,13 +20,12 @@ loses only the chunk being filled; ``fsync=True`` also syncs the file after ever
 from __future__ import annotations
 
 import errno as _errno
-import json
 import os
-import re
 import threading
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
+import yaml
 from mcap import __version__ as _MCAP_VERSION
 from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as _McapWriter
@@ -54,13 +53,6 @@ _HISTORY = ('keep_last', 'keep_all', 'system_default', 'unknown')
 _RELIABILITY = ('reliable', 'best_effort', 'system_default', 'best_available', 'unknown')
 _DURABILITY = ('volatile', 'transient_local', 'system_default', 'best_available', 'unknown')
 _LIVELINESS = ('automatic', 'manual_by_topic', 'system_default', 'best_available', 'unknown')
-# metadata version <= 8 stored the rmw enum values; index = value
-_V8_HISTORY = ('system_default', 'keep_last', 'keep_all', 'unknown')
-_V8_RELIABILITY = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-_V8_DURABILITY = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-_V8_LIVELINESS = ('system_default', 'automatic', '', 'manual_by_topic', 'unknown',
-                  'best_available')
-
 
 class RecordingError(OSError):
     """Writing the recording failed (unwritable path, disk full ...); names the file."""
@@ -119,26 +111,6 @@ class QosProfile:
             'avoid_ros_namespace_conventions': self.avoid_ros_namespace_conventions,
         }
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> 'QosProfile':
-        """From a parsed ``offered_qos_profiles`` entry (version 9 words or version 8 ints)."""
-        def word(key: str, v8: tuple[str, ...], default: str) -> str:
-            v = d.get(key, default)
-            if isinstance(v, bool):
-                raise ValueError(f'QoS {key} {v!r} is not a policy')
-            if isinstance(v, int):
-                return v8[v] if 0 <= v < len(v8) and v8[v] else 'unknown'
-            return str(v).lower()
-        return cls(
-            history=word('history', _V8_HISTORY, 'keep_last'), depth=int(d.get('depth', 0)),
-            reliability=word('reliability', _V8_RELIABILITY, 'reliable'),
-            durability=word('durability', _V8_DURABILITY, 'volatile'),
-            deadline=d.get('deadline', DURATION_INFINITE),
-            lifespan=d.get('lifespan', DURATION_INFINITE),
-            liveliness=word('liveliness', _V8_LIVELINESS, 'automatic'),
-            liveliness_lease_duration=d.get('liveliness_lease_duration', DURATION_INFINITE),
-            avoid_ros_namespace_conventions=bool(d.get('avoid_ros_namespace_conventions', False)))
-
 
 QOS_DEFAULT = QosProfile()
 QOS_SENSOR_DATA = QosProfile(depth=5, reliability='best_effort')
@@ -146,60 +118,19 @@ QOS_CLOCK = QosProfile(depth=1, reliability='best_effort')  # rclcpp::ClockQoS
 QOS_LATCHED = QosProfile(depth=1, durability='transient_local')
 
 
-# --- YAML as yaml-cpp's Dump writes it -----------------------------------------------------------
+# --- YAML in yaml-cpp's block layout ------------------------------------------------------------
 
-_PLAIN = re.compile(r'^[A-Za-z_/][A-Za-z0-9_./-]*$')
-_RESERVED = frozenset({'y', 'n', 'yes', 'no', 'on', 'off', 'true', 'false', 'null'})
+class _YamlCppLayout(yaml.SafeDumper):
+    """PyYAML with sequences indented under their key, as yaml-cpp's ``Dump`` writes them."""
 
-
-def _scalar(v: Any) -> str:
-    if v is None:
-        return '~'
-    if isinstance(v, bool):
-        return 'true' if v else 'false'
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    s = str(v)
-    if _PLAIN.match(s) and s.lower() not in _RESERVED:
-        return s
-    return json.dumps(s, ensure_ascii=False)
-
-
-def _block(obj: Any, col: int) -> list[str]:
-    pad = ' ' * col
-    out: list[str] = []
-    if isinstance(obj, Mapping):
-        for k, v in obj.items():
-            key = f'{pad}{_scalar(k)}:'
-            if isinstance(v, (Mapping, list, tuple)):
-                out.append(key)
-                out.extend(_block(v, col + 2) if v else
-                           [' ' * (col + 2) + ('{}' if isinstance(v, Mapping) else '[]')])
-            else:
-                out.append(f'{key} {_scalar(v)}')
-    else:
-        for item in obj:
-            if isinstance(item, (Mapping, list, tuple)):
-                if item:
-                    sub = _block(item, col + 2)
-                    sub[0] = f'{pad}- {sub[0][col + 2:]}'
-                    out.extend(sub)
-                else:
-                    out.append(f'{pad}- ' + ('{}' if isinstance(item, Mapping) else '[]'))
-            else:
-                out.append(f'{pad}- {_scalar(item)}')
-    return out
+    def increase_indent(self, flow: bool = False, indentless: bool = False):
+        return super().increase_indent(flow, False)
 
 
 def dump_yaml(obj: Any) -> str:
     """Block YAML in yaml-cpp's layout (2-space indent, ``- `` items, no final newline)."""
-    if isinstance(obj, (Mapping, list, tuple)):
-        if not obj:
-            return '{}' if isinstance(obj, Mapping) else '[]'
-        return '\n'.join(_block(obj, 0))
-    return _scalar(obj)
+    return yaml.dump(obj, Dumper=_YamlCppLayout, default_flow_style=False, sort_keys=False,
+                     allow_unicode=True, width=2**31).rstrip('\n')
 
 
 def offered_qos_yaml(profiles: Iterable[QosProfile]) -> str:
@@ -208,17 +139,19 @@ def offered_qos_yaml(profiles: Iterable[QosProfile]) -> str:
 
 
 def qos_from_yaml(text: str) -> list[QosProfile]:
-    """Parse an ``offered_qos_profiles`` string (version 8 or 9); ValueError if malformed."""
-    if not text.strip():
-        return []
-    import yaml
+    """Parse an ``offered_qos_profiles`` string (version 8 numbers or version 9 words, by
+    rosbags' ``parse_qos``); ValueError if malformed."""
+    from rosbags.rosbag2.metadata import parse_qos
+
+    def word(policy: Any, allowed: tuple[str, ...]) -> str:
+        return policy.name.lower() if policy.name.lower() in allowed else 'unknown'
     try:
-        items = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f'offered_qos_profiles is not YAML: {exc}') from None
-    if not isinstance(items, list) or not all(isinstance(i, Mapping) for i in items):
-        raise ValueError('offered_qos_profiles is not a list of mappings')
-    return [QosProfile.from_dict(i) for i in items]
+        return [QosProfile(word(q.history, _HISTORY), q.depth, word(q.reliability, _RELIABILITY),
+                           word(q.durability, _DURABILITY), tuple(q.deadline), tuple(q.lifespan),
+                           word(q.liveliness, _LIVELINESS), tuple(q.liveliness_lease_duration),
+                           q.avoid_ros_namespace_conventions) for q in parse_qos(text)]
+    except Exception as exc:  # rosbags' ReaderError, KeyError, TypeError ...
+        raise ValueError(f'offered_qos_profiles is not a list of QoS profiles: {exc}') from None
 
 
 @dataclass

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
-import yaml
 
 from . import cdr
 from .csv_import import MeasuredSeries, import_csv, import_mcap
 from .mcap_reader import BagReader
+from .mcap_writer import QOS_DEFAULT, qos_from_yaml
 
 DISPLACEMENT_TOPIC = '/vibrometer/displacement'
 CLOCK_TOPIC = '/clock'
@@ -44,15 +44,12 @@ class Item:
 
 def _qos_from_metadata(meta: dict) -> tuple[str, str, int]:
     try:
-        prof = yaml.safe_load(meta.get('offered_qos_profiles', '') or '[]') or []
-        p = prof[0] if isinstance(prof, list) and prof else {}
-    except yaml.YAMLError:
-        p = {}
-    rel = str(p.get('reliability', 'reliable'))
-    dur = str(p.get('durability', 'volatile'))
-    depth = int(p.get('depth', 10) or 10)
-    return (rel if rel in ('reliable', 'best_effort') else 'reliable',
-            dur if dur in ('volatile', 'transient_local') else 'volatile', max(1, depth))
+        p = (qos_from_yaml(meta.get('offered_qos_profiles', '') or '') or [QOS_DEFAULT])[0]
+    except ValueError:
+        p = QOS_DEFAULT
+    return (p.reliability if p.reliability in ('reliable', 'best_effort') else 'reliable',
+            p.durability if p.durability in ('volatile', 'transient_local') else 'volatile',
+            max(1, p.depth or 10))
 
 
 class RecordingSource:
