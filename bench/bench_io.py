@@ -1,8 +1,10 @@
 """Benchmark of the I/O layer: 100 kHz x/y displacement recorded as 10 ms PointCloud2 blocks.
 
 Default: 60 s of data = 6000 messages x 1000 samples (x, y, t as float64: 24 kB each, 144 MB),
-encoded with spindle_sim.io.cdr and written with BagWriter (rosbag2-style MCAP), then read back
-and decoded to numpy arrays with spindle_sim.io.mcap_reader. Prints the figures.
+encoded with spindle_sim.io.cdr (rosbags) and written with BagWriter (rosbag2-style MCAP), then
+read back and decoded to numpy arrays with spindle_sim.io.mcap_reader (mcap). ``--recover``
+also times recover() of a copy cut at 90 % with one damaged chunk in the middle (issue 12:
+<= 10 s for 100 MB). Prints the figures, no asserts.
 
     .venv/bin/python bench/bench_io.py [--seconds 60] [--compression none|zstd|lz4] [--recover]
 """
@@ -110,12 +112,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.recover:
             from spindle_sim.io.recover import recover
             cut = os.path.join(tmp, 'cut.mcap')
-            with open(path, 'rb') as src, open(cut, 'wb') as dst:
-                dst.write(src.read(int(os.path.getsize(path) * 0.9)))
+            with open(path, 'rb') as src:
+                data = bytearray(src.read(int(os.path.getsize(path) * 0.9)))
+            data[len(data) // 2] ^= 0xFF  # one damaged chunk in the middle
+            with open(cut, 'wb') as dst:
+                dst.write(data)
             t0 = time.perf_counter()
             res = recover(cut, os.path.join(tmp, 'fixed.mcap'))
             rc = time.perf_counter() - t0
-            print(f'  recover (cut at 90%) {rc:7.3f} s  {res.messages} messages kept of {nmsg}')
+            print(f'  recover (cut at 90%, one damaged chunk) {rc:7.3f} s for '
+                  f'{len(data) / 1e6:.0f} MB: {res.messages} messages kept of {nmsg}, '
+                  f'{len(res.skipped_chunks)} chunk skipped ({res.skipped_messages})  [<= 10 s '
+                  'for 100 MB]')
     return 0
 
 

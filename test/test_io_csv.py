@@ -270,3 +270,16 @@ def test_import_mcap_errors(tmp_path):
         warnings.simplefilter('error')
         with pytest.raises(ValueError, match='no messages'):
             import_mcap(p, '/none')
+
+
+def test_bad_value_in_a_long_file_names_its_line(tmp_path):
+    """numpy parses the body; a value it cannot read is then found and named by line."""
+    t = np.arange(5000) / FS
+    lines = good_text().splitlines()[:2] + [f'{a:.8f},{1e3 * a:.6f},{-a:.6f}' for a in t]
+    lines[3000] = lines[3000].replace(lines[3000].split(',')[1], '0.12.5')
+    p = write(tmp_path, 'long.csv', '\n'.join(lines) + '\n')
+    with pytest.raises(ValueError, match=r"long\.csv:3001: column 'x': '0\.12\.5' is not a "
+                                         'number'):
+        import_csv(p)
+    with pytest.warns(MeasuredDataWarning, match=r'line 3001: .*used the 2998 rows'):
+        assert import_csv(p, on_error='truncate').n == 2998

@@ -595,3 +595,104 @@ def test_damaged_chunk_in_finished_file(tmp_path, small_chunks):
     bad.write_bytes(bytes(data))
     with pytest.raises(ValueError, match=rf'damaged\.mcap at byte {start}: chunk CRC mismatch'):
         list(iter_messages(bad))
+
+
+def chunk_topics(path):
+    """[(chunk start, chunk end, [(topic, plain value) of its messages])] in file order."""
+    out = []
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        types = {c.id: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            f.seek(ci.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(BytesIO(f.read(ci.chunk_length - 9))))
+            msgs = [(topics[r.channel_id], plain(cdr.decode(types[r.channel_id], r.data)))
+                    for r in breakup_chunk(chunk) if isinstance(r, Message)]
+            out.append((ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length, msgs))
+    return out
+
+
+def counts_of(msgs):
+    out = {}
+    for topic, _ in msgs:
+        out[topic] = out.get(topic, 0) + 1
+    return out
+
+
+@pytest.mark.parametrize('how', ['crc', 'zstd', 'records'])
+def test_recovery_skips_a_damaged_chunk_and_goes_on(tmp_path, small_chunks, messages, how,
+                                                    capsys):
+    src = small_chunks
+    if how == 'zstd':  # damage inside compressed data: the chunk does not decompress
+        src = write_bag(tmp_path / 'z.mcap', messages, chunk_size=8 * 1024, compression='zstd')
+    table = chunk_topics(src)
+    data = bytearray(src.read_bytes())
+    k = len(table) // 2
+    start, end, lost = table[k]
+    if how == 'records':  # a record length inside the chunk made nonsense (CRC recomputed off)
+        data[start + 9 + 24:start + 9 + 28] = b'\x00\x00\x00\x00'  # uncompressed_crc = 0
+        data[start + 9 + 28 + 4 + 8 + 1:start + 9 + 28 + 4 + 8 + 9] = b'\xff' * 8
+    else:
+        data[(start + end) // 2] ^= 0xFF
+    bad = tmp_path / 'damaged.mcap'
+    bad.write_bytes(bytes(data))
+    out = tmp_path / 'fixed.mcap'
+    assert mcap_recover_main([str(bad), str(out), '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [s['offset'] for s in doc['skipped_chunks']] == [start]
+    assert doc['skipped_chunks'][0]['topics'] == counts_of(lost)
+    assert doc['skipped_messages'] == counts_of(lost)
+    assert not doc['source_truncated'] and not doc['source_complete']
+    kept = [m for i, (_, _, msgs) in enumerate(table) if i != k for m in msgs]
+    assert doc['messages'] == len(kept) == len(messages) - len(lost) and lost
+    with BagReader(out) as r:
+        assert by_topic((m.topic, plain(m.value)) for m in r.messages()) == by_topic(kept)
+    with AnyReader([out]) as ar:
+        assert sum(1 for _ in ar.messages()) == len(kept)
+    assert mcap_recover_main([str(bad), str(tmp_path / 'again.mcap')]) == 0
+    assert f'skipped the damaged chunk at byte {start}' in capsys.readouterr().out
+
+
+def test_cut_file_with_a_damaged_chunk_recovers_the_rest(tmp_path, small_chunks):
+    """The issue's case: a file cut at 60 % with one bad chunk before the cut."""
+    table = chunk_topics(small_chunks)
+    data = bytearray(small_chunks.read_bytes())
+    cut = int(len(data) * 0.6)
+    k = 2
+    data[(table[k][0] + table[k][1]) // 2] ^= 0x55
+    part = tmp_path / 'cut_damaged.mcap'
+    part.write_bytes(bytes(data[:cut]))
+    res = recover(part, tmp_path / 'fixed.mcap')
+    kept = [m for i, (_, e, msgs) in enumerate(table) if i != k and e <= cut for m in msgs]
+    assert res.messages == len(kept) and res.source_truncated and res.stopped_at <= cut
+    assert [s['offset'] for s in res.skipped_chunks] == [table[k][0]]
+    with BagReader(tmp_path / 'fixed.mcap') as r:
+        assert by_topic((m.topic, plain(m.value)) for m in r.messages()) == by_topic(kept)
+
+
+@pytest.mark.parametrize('type_name, value', __import__('test_io_cdr').CASES,
+                         ids=__import__('test_io_cdr').IDS)
+def test_every_type_round_trips_through_writer_and_both_libraries(tmp_path, type_name, value):
+    path = tmp_path / 'one.mcap'
+    with BagWriter(path) as w:
+        w.add_topic('/t', type_name)
+        w.write_msg('/t', value, 7, 6)
+    with AnyReader([path]) as ar:
+        (conn, stamp, raw), = ar.messages()
+        assert conn.msgtype == type_name and stamp == 7
+        assert plain(ar.deserialize(raw, conn.msgtype)) == plain(value)
+    with open(path, 'rb') as f:
+        (_, channel, message, decoded), = make_reader(
+            f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+        assert (channel.topic, message.log_time, message.publish_time) == ('/t', 7, 6)
+        assert plain(decoded) == plain(value)
+    (topic, name, log, back), = iter_messages(path)
+    assert (topic, name, log) == ('/t', type_name, 7) and type(back) is type(value)
+    assert plain(back) == plain(value)
+
+
+@pytest.mark.parametrize('type_name', list(cdr.SUPPORTED_TYPES) + ['std_msgs/msg/String'])
+def test_type_hash_is_the_librarys(type_name):
+    """Our hash comes from the .json beside the .msg; rosbags computes it from the definition."""
+    assert msgdefs.type_hash(type_name) == cdr.TYPESTORE.hash_rihs01(type_name)

@@ -1,16 +1,16 @@
 """The I/O layer: rosbag2-style MCAP recording, reading, recovery, measured-data import.
 
-No ROS runtime needed (rclpy is never imported here): messages are encoded to CDR by
-:mod:`.cdr`, message definitions are read from the ament prefix by :mod:`.msgdefs`.
+No ROS runtime needed (rclpy is never imported here): the maintained libraries (rosbags, mcap)
+do the encoding and the record reading and writing; each module's docstring says what it adds.
 
 =============================  ==========================================================
 module                         responsibility
 =============================  ==========================================================
 ``io.msgdefs``                 ``ros2msg`` schema text and ``RIHS01`` type hash, as rosbag2
-``io.cdr``                     message dataclasses, CDR encode/decode (numpy buffers)
-``io.mcap_writer``             ``BagWriter``: rosbag2 (Jazzy) MCAP, QoS and bag metadata
-``io.mcap_reader``             ``iter_messages``/``BagReader``: complete or truncated files
-``io.recover``                 ``recover``: unfinished MCAP -> complete, indexed MCAP
+``io.cdr``                     message dataclasses; CDR by rosbags' typestore
+``io.mcap_writer``             ``BagWriter``: rosbag2 (Jazzy) MCAP on ``mcap``'s writer
+``io.mcap_reader``             ``iter_messages``/``BagReader`` on ``mcap``'s readers
+``io.recover``                 ``recover``: cut or damaged MCAP -> complete, indexed MCAP
 ``io.csv_import``              recorder CSV (HIOKI MR8847 ...) and MCAP measured data
 =============================  ==========================================================
 """

@@ -12,6 +12,10 @@ or volts (V, mV) with ``scale_um_per_v``; time in s, ms, µs, ns.
 ``PointStamped`` topic (one sample per message, x and y), a ``Float64MultiArray`` topic (blocks of
 samples, one or two channels) or the simulator's own ``PointCloud2`` blocks (fields x, y, t).
 
+The numeric body is parsed by ``np.loadtxt``; what this module adds is the rest: detecting the
+delimiter, decimal mark, header row and units of a recorder export, and, when numpy refuses the
+body, finding the first bad line and naming it (numpy gives a row of the body, not a line).
+
 Both return a :class:`MeasuredSeries` in SI units. Malformed input raises ``ValueError`` naming
 the file and the line (or message); where the readable part is meaningful (a last line cut off
 by an interrupted export, ``on_error='truncate'``, a cut-off MCAP) it is used and a warning says

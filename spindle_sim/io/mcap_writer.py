@@ -12,8 +12,10 @@ What it writes, as rosbag2's ``mcap`` storage plugin does (``rosbag2_storage_mca
 * a ``rosbag2`` Metadata record whose ``serialized_metadata`` is the bag metadata YAML
   (version 9, every key) at open, and again, complete, at close (the last one wins).
 
-Crash safety: every record goes straight to the OS (no user-space buffer), so a killed process
-loses only the chunk being filled; ``fsync=True`` also syncs the file after every chunk.
+The records are the ``mcap`` library's; this module adds what it lacks for rosbag2: the schema
+text and hash, the QoS metadata (parsed back by rosbags' ``parse_qos``), the bag metadata, and
+crash safety: every record goes straight to the OS (no user-space buffer), so a killed
+process loses only the chunk being filled; ``fsync=True`` also syncs the file after every chunk.
 :func:`spindle_sim.io.recover.recover` turns such a file into a complete one.
 """
 

@@ -9,6 +9,10 @@ rosbag2's regular expression, minus primitives, made ``pkg/Type`` with the file'
 unqualified, and visited in sorted (``std::set``) order. ``type_hash`` gives the ``RIHS01_`` hash
 that the ``.json`` file beside the ``.msg`` file carries (``topic_type_hash`` in the channel).
 
+Kept because the libraries do not build it: rosbags and mcap-ros2-support hold the definitions
+without their comments, rosbag2 stores the ``.msg`` files verbatim. The hash is the ``.json``
+file's; a test checks it against rosbags' ``hash_rihs01``.
+
 Files come from ``<prefix>/share/<pkg>/msg/<Type>.msg`` for each ``$AMENT_PREFIX_PATH`` entry,
 else ``sys.prefix`` (the venv of the ROS wheels is an ament prefix). No ROS runtime is needed.
 """
