@@ -271,3 +271,25 @@ def test_any_accepted_real_time_factor_paces_and_1_restores_it(model):
         assert sim.running
     finally:
         sim.stop()
+
+
+def test_rotor_model_and_probe_station_select_what_the_vibrometer_sees(model):
+    """The flexible model through the same engine; the probe at another station; a station the
+    model lacks is refused naming the allowed ones."""
+    values = H.values_for(model, speed_rpm=10000.0, clearance_um=6.0, interference_um=10.0,
+                          rotor_model='flexible')
+    end = H.steady(model, values, 0.1, 0.05)
+    front = H.steady(model, dict(values, probe_station='front_bearing'), 0.1, 0.05)
+    assert end['probe_station'] == 'shaft_end' and front['probe_station'] == 'front_bearing'
+    assert end['divergences'] == 0 and front['divergences'] == 0
+    assert end['p2p_x'] != front['p2p_x']           # another place on the shaft moves otherwise
+    sink = Collect()
+    sim = Simulation(dict(values, probe_station='front_bearing'), model, sink, Log())
+    sim.run(5000, diagnostics_every=5000)
+    assert sim.rotor.name == 'flexible' and sim.integ.station == 'front_bearing'
+    v = dict(sim.report()[2])
+    assert v['rotor_model'] == 'flexible' and v['probe_station'] == 'front_bearing'
+    with pytest.raises(ValueError, match='probe_station=.nowhere.*shaft_end'):
+        H.values_for(model, rotor_model='flexible', probe_station='nowhere')
+    with pytest.raises(ValueError, match='rotor_model'):
+        H.values_for(model, rotor_model='rigid')

@@ -25,6 +25,13 @@ def add_parsers(sub) -> None:
                                 '--transient-s, --data or --output)')
             p.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default=None,
                            help='chunk compression of the --out recording (default none)')
+            p.add_argument('--rotor', choices=('lumped', 'flexible'), default='lumped',
+                           help="rotor model: the paper's lumped 6-DOF rotor (default) or the "
+                                'flexible FE rotor with tilt')
+            p.add_argument('--probe-station', metavar='STATION', default=None,
+                           help="where the vibrometer looks (default: the model's own; lumped: "
+                                'rotor_centre; flexible: shaft_end, front_bearing, motor_rotor, '
+                                'rear_bearing)')
             p.add_argument('--params-file', metavar='YAML', default=None,
                            help="the node's parameters (a ros__parameters file such as "
                                 'config/spindle_sim.yaml: vibrometer, seed, spectrum, ...); '
@@ -103,8 +110,8 @@ def _summary_fields(s):
         h = s['harmonics_' + axis]
         out[f'harmonics_{axis}_um'] = {f'{o:g}X': um(a) for o, a in h.items()}
     out['natural_frequencies_hz'] = s['natural_frequencies']
-    out['equilibrium_um'] = dict(zip(('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR'),
-                                     map(um, s['equilibrium'])))
+    names = s.get('dof_names', ('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR'))
+    out['equilibrium_um'] = dict(zip(names, map(um, s['equilibrium'])))
     out['support'] = [{'side': v['side'], 'bearing': v['bearing'],
                        'K_r_n_per_m': v['K_r'], 'K_b_n_per_m': v['K_b'],
                        'C_r_ns_per_m': v['C_r'], 'C_b_ns_per_m': v['C_b'],
@@ -126,7 +133,8 @@ def _engine_values(args, model):
     from ..engine import headless as H
     base = H.params_file_values(args.params_file) if args.params_file else {}
     base.update(speed_rpm=float(args.speed_rpm), clearance_um=float(args.clearance_um),
-                interference_um=float(args.interference_um), start=args.start)
+                interference_um=float(args.interference_um), start=args.start,
+                rotor_model=args.rotor, probe_station=args.probe_station or '')
     if args.unbalance_gmm is not None:
         base['unbalance_gmm'] = float(args.unbalance_gmm)
     if args.preload_n is not None:
@@ -160,7 +168,8 @@ def cmd_simulate(args) -> int:
     op_rpm, c, i = values['speed_rpm'], values['clearance_um'], values['interference_um']
     out = {'speed_rpm': op_rpm, 'clearance_um': c, 'interference_um': i,
            'rotation_frequency_hz': s['rotation_frequency'], 'start': args.start,
-           'duration_s': args.duration_s, 'transient_s': transient, 'rotor_model': 'lumped'}
+           'duration_s': args.duration_s, 'transient_s': transient,
+           'rotor_model': values['rotor_model'], 'probe_station': s['probe_station']}
     out.update(_summary_fields(s))
     out['divergences'] = s['divergences']
     if s['data']:
@@ -168,7 +177,8 @@ def cmd_simulate(args) -> int:
     if args.output:
         from .. import plots
         t, xy = s['plot']
-        fig = plots.plot_time_series(t, {'x_r': xy[:, 0], 'y_r': xy[:, 1]},
+        st = s['probe_station']
+        fig = plots.plot_time_series(t, {f'x at {st}': xy[:, 0], f'y at {st}': xy[:, 1]},
                                      title=f'{op_rpm:g} rpm, C0 {c:g} um, dI {i:g} um')
         out['output'] = plots.save(fig, args.output)
     return finish(args, out, [
@@ -199,7 +209,7 @@ def _simulate_to_mcap(args) -> int:
             bar.close()
     out.update(speed_rpm=values['speed_rpm'], clearance_um=values['clearance_um'],
                interference_um=values['interference_um'],
-               ideal_vibrometer=args.ideal_vibrometer, rotor_model='lumped')
+               ideal_vibrometer=args.ideal_vibrometer, rotor_model=values['rotor_model'])
     return finish(args, out, [
         f'wrote {out["path"]}: {out["simulated_s"]:g} s simulated in {out["wall_s"]:.2f} s '
         f'({out["real_time_factor"]:.1f}x real time), '

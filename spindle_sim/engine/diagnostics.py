@@ -68,6 +68,7 @@ class DiagnosticsReporter:
         message = '; '.join(found) if found else 'running'
         sup = info.get('supports') or {}
         values = [
+            ('rotor_model', s.get('rotor_model', '')), ('probe_station', s.get('station', '')),
             ('speed_rpm', s['speed_rpm']), ('target_speed_rpm', s['target_rpm']),
             ('clearance_um', v['clearance_um']), ('interference_um', v['interference_um']),
             ('unbalance_gmm', v['unbalance_gmm']), ('preload_n', v['preload_n']),

@@ -82,7 +82,7 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
     total = samples_for(values, duration_s)
     if values['speed_rpm'] <= 0:
         raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
-    sim = Simulation(values, model, None, log or StderrLog(False), rotor or rotor_model())
+    sim = Simulation(values, model, None, log or StderrLog(False), rotor)
     t0 = time.perf_counter()
     with McapSink(path, compression=compression) as sink:
         sim.sink = sink
@@ -130,12 +130,13 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     every state written to ``data`` (.csv / .npy / .npz) as it comes; about ``plot_points``
     evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2))."""
     from ..io.columns import ColumnWriter
-    rotor = rotor or rotor_model()
+    rotor = rotor or rotor_model(values.get('rotor_model', 'lumped'))
     total = samples_for(values, duration_s)
     fs = values['sample_rate_hz']
     skip = int(round(transient_s * fs))
     f_rot = values['speed_rpm'] / 60.0
-    integ = Integrator(values, model, rotor, log or StderrLog(False))
+    integ = Integrator(values, model, rotor, log or StderrLog(False),
+                       values.get('probe_station') or None)
     fit = HarmonicFit(fs, f_rot, HARMONIC_ORDERS, total - skip, channels=2)
     ext = OrbitExtent()
     names = ['t_s'] + [f'{n}_m' for n in rotor.dof_names]
@@ -175,6 +176,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     summary['equilibrium'] = [float(u) for u in integ.rest[:rotor.n_dof]]
     summary['support'] = [dict(side=side, bearing=model.bearing(side).name, **d)
                           for side, d in integ.info['supports'].items()]
+    summary['dof_names'] = tuple(rotor.dof_names)
+    summary['probe_station'] = integ.station
     summary['divergences'] = integ.divergences
     if integ.divergences:
         summary['last_divergence'] = integ.last_divergence

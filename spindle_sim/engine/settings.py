@@ -104,6 +104,14 @@ SPECS = (
          group='recording'),
     Spec('record_compression', 'none', '', 'chunk compression of recordings',
          choices=('none', 'zstd', 'lz4'), group='recording'),
+    Spec('rotor_model', 'lumped', '',
+         "rotor model: 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre) or "
+         "'flexible' (FE shaft with tilt, bearings at their stations, probe at the shaft end)",
+         choices=('lumped', 'flexible'), read_only=True, group='startup'),
+    Spec('probe_station', '', '',
+         "axial station the vibrometer looks at; empty = the model's default (lumped: "
+         "rotor_centre; flexible: shaft_end, or front_bearing, motor_rotor, rear_bearing)",
+         read_only=True, group='startup'),
     Spec('frame_id', FRAME_ID, '', 'frame of all vibrometer messages',
          read_only=True, group='startup'),
     Spec('vibrometer.runout_um', round(_VIB.runout / UM, 9), 'um',
@@ -167,6 +175,9 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
                 check_range(name, v, spec.low, spec.high, spec.unit)
     if 'record_topics' in changed:
         record_topics(values['record_topics'])
+    if {'rotor_model', 'probe_station'} & set(changed):
+        from ..core.rotor import rotor_model
+        rotor_model(values['rotor_model']).station(values['probe_station'] or None)
     # the core's validators, as the CLI calls them
     op = validate_inputs(values['speed_rpm'], values['clearance_um'], values['interference_um'])
     m = model_for(model, values)

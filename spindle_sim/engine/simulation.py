@@ -56,10 +56,11 @@ class Simulation:
         self.values = dict(values)
         self.sink = sink
         self.log = log
-        self.rotor = rotor or rotor_model('lumped')
+        self.rotor = rotor or rotor_model(values.get('rotor_model', 'lumped'))
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
-        self.integ = Integrator(values, model, self.rotor, log, station)
+        self.integ = Integrator(values, model, self.rotor, log,
+                                station or values.get('probe_station') or None)
         self.reference = self.integ.reference
         chunk = CHUNK_BLOCKS * int(self.fs / 10.0)      # blocks are at most fs / 10 samples
         self.meas = Measurement(values, self.rotor, self.integ.station, self.reference, chunk)
@@ -129,7 +130,7 @@ class Simulation:
             s.update(info=dict(integ.info), divergences=integ.divergences,
                      last_divergence=integ.last_divergence, build_error=integ.build_error)
         s.update(speed_rpm=integ.speed_rpm, target_rpm=integ.omega_target * 30 / math.pi,
-                 steady=steady)
+                 steady=steady, rotor_model=self.rotor.name, station=integ.station)
         s.update(self.meas.snapshot(s['published_index'], s['speed_rpm'], steady))
         return s
 
