@@ -31,3 +31,21 @@ def test_campbell_cli_flexible_json_and_png(tmp_path, capsys):
 def test_campbell_cli_refuses_a_bad_grid(capsys):
     assert main(['campbell', '--speed-rpm', '1000', '2000', '1.5']) == 2
     assert 'speed count' in capsys.readouterr().err
+
+
+def test_fig22_one_row_per_speed_at_the_shaft_end(tmp_path, capsys):
+    import json
+
+    from spindle_sim.cli import main
+    png = tmp_path / 'f22.png'
+    assert main(['fig22', '--speed-rpm', '3000', '9000', '3', '--duration-s', '0.12',
+                 '--transient-s', '0.06', '--json', '--output', str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out['speeds']
+    assert [r['speed_rpm'] for r in rows] == [3000.0, 6000.0, 9000.0]
+    assert all(r['probe_station'] == 'shaft_end' and r['divergences'] == 0 for r in rows)
+    amp = [r['max_amplitude_um'] for r in rows]
+    assert 0 < amp[0] < amp[2]                        # unbalance response grows with speed
+    assert all(r['max_amplitude_um'] >= r['amplitude_1x_x_um'] * 0.99 for r in rows)
+    assert png.stat().st_size > 10000
+    assert main(['fig22', '--speed-rpm', '0', '9000', '3']) == 2
