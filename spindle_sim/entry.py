@@ -2,8 +2,8 @@
 
 A SIGINT or SIGTERM while a program is still importing rclpy, numba and the model would
 otherwise end it with a KeyboardInterrupt traceback (or a silent -15). Until the program's own
-handling takes over, these handlers make such a stop a plain exit: 0 for the node, which stops
-when asked, 130 / 143 for the command-line tools (the shell's convention for a stopped run).
+handling takes over, these handlers make such a stop a plain exit 0: the node and the replay
+stop when asked. (``spindle-sim`` keeps Python's default: Ctrl-C ends a command.)
 """
 
 import faulthandler

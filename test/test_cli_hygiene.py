@@ -253,7 +253,7 @@ def test_json_output_of_a_nan_case_is_strict(monkeypatch, capsys):
 
 # --- 8. run-time flags: one validator on both simulate paths ---------------------------------
 BAD_RUNS = [
-    (['--step-s', '0'], 'step_s=0.0 is outside the allowed range 1e-07 to 0.001 s'),
+    (['--step-s', '0'], 'step_s=0.0 is outside the allowed range 1e-06 to 0.001 s'),
     (['--step-s', 'nan'], 'step_s=nan is outside the allowed range'),
     (['--duration-s', 'inf'], 'duration_s=inf is outside the allowed range 1e-06 to 3600 s'),
     (['--duration-s', '-1'], 'duration_s=-1.0 is outside the allowed range 1e-06 to 3600 s'),
@@ -289,7 +289,7 @@ def test_validate_run():
     assert validate_run(1.0) == 0.2
     assert validate_run(0.1) == pytest.approx(0.05)
     assert validate_run(1.0, 0.0, 1e-5, 10000) == 0.0
-    with pytest.raises(ValueError, match='step_s=0.0005 is outside the allowed range 1e-07 to '
+    with pytest.raises(ValueError, match='step_s=0.0005 is outside the allowed range 1e-06 to '
                                          'duration_s=0.0001 s'):
         validate_run(1e-4, None, 5e-4)
     with pytest.raises(ValueError, match='at least 0.08 s'):

@@ -98,7 +98,8 @@ def extremes(name, model):
 def settable():
     """Every parameter the node lets a user change, with the values to go between."""
     for spec in S.SPECS:
-        if spec.read_only or spec.group == 'recording':
+        # real_time_factor paces threads: test_paced_clearance_change_and_real_time_factors
+        if spec.read_only or spec.group == 'recording' or spec.name == 'real_time_factor':
             continue
         if spec.choices:
             yield spec.name, list(spec.choices)
@@ -114,8 +115,6 @@ def test_every_parameter_changes_extreme_to_extreme_without_divergence(model, na
     running: the integration never diverges and the stream stays contiguous."""
     values = [*extremes(name, model), *extremes(name, model)[::-1]] if choices is None \
         else choices
-    if name == 'real_time_factor':
-        values = [0.0]                               # paced runs are the node tests' business
     log = Log()
     sink = Collect()
     base = dict(S.defaults(), real_time_factor=0.0, spindle_acceleration_rpm_s=100000.0)
@@ -259,11 +258,13 @@ def test_any_accepted_real_time_factor_paces_and_1_restores_it(model):
     sim.start()
     try:
         _until(lambda: sim.stats['published_index'] > 5000, 60.0, 'the first blocks')
+        import time
         for tiny in (1e-300, 5e-324, 1e-6):
             sim.apply({'real_time_factor': tiny})
+            time.sleep(0.3)                         # what was due before the change goes out
             i0 = sim.stats['published_index']
-            _until(lambda: sim.stats['published_index'] == i0 or sim._anchor is not None,
-                   10.0, 'the new pacing')
+            time.sleep(0.3)
+            assert sim.stats['published_index'] == i0, tiny     # paced: next block far away
             assert sim.running
         sim.apply({'real_time_factor': 1.0})
         i0 = sim.stats['published_index']
@@ -293,3 +294,26 @@ def test_rotor_model_and_probe_station_select_what_the_vibrometer_sees(model):
         H.values_for(model, rotor_model='flexible', probe_station='nowhere')
     with pytest.raises(ValueError, match='rotor_model'):
         H.values_for(model, rotor_model='rigid')
+
+
+def test_paced_clearance_change_and_real_time_factors(model):
+    """The threaded, paced path (async retunes) through the reported change, clearance 30 then
+    4 um, at real_time_factor 20, then 0 and back: no divergence, the stream goes on (progress
+    checked by the sample counter, not by the clock)."""
+    sink = Collect()
+    sim = Simulation(dict(S.defaults(), real_time_factor=20.0), model, sink, Log())
+    sim.start()
+    try:
+        _until(lambda: sim.stats['published_index'] > 20000, 60.0, 'the first blocks')
+        sim.apply({'clearance_um': 30.0})
+        _until(lambda: sim.integ.applied['clearance_um'] == 30.0, 60.0, 'clearance 30 um')
+        sim.apply({'clearance_um': 4.0, 'real_time_factor': 0.0})
+        _until(lambda: sim.integ.applied['clearance_um'] == 4.0, 60.0, 'clearance 4 um')
+        sim.apply({'real_time_factor': 20.0})
+        i0 = sim.stats['published_index']
+        _until(lambda: sim.stats['published_index'] > i0 + 20000, 60.0, 'samples after')
+    finally:
+        sim.stop()
+    assert sim.integ.divergences == 0
+    ns = np.array(sink.clocks)
+    assert np.all(np.diff(ns) == 10_000_000)          # every block, in order, none twice

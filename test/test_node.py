@@ -486,9 +486,10 @@ def test_decimated_stream_is_evenly_paced_for_a_default_qos_subscriber(ctx, tmp_
     expected = (ns[-1] - ns[0]) // 1_000_000 + 1
     assert ns.size >= 0.99 * expected, (ns.size, expected)
     assert ns.size >= 4000                          # ~5 s of 1 kHz
-    # paced: arrivals 1 ms apart on the median, not 10 at once every 10 ms
+    # paced in 2 ms slots: every other gap is ~2 ms; sent per 10 ms block, 9 gaps in 10
+    # would be ~0 and the 80th percentile tiny
     gaps = np.diff([g[0] for g in got])
-    assert np.median(gaps) > 0.3e-3, np.median(gaps)
+    assert np.percentile(gaps, 80) > 0.8e-3, np.percentile(gaps, [50, 80, 95])
 
 
 def test_sigint_at_any_moment_exits_0_without_traceback(tmp_path):

@@ -46,7 +46,7 @@ def run_args(p, duration=1.0, transient=0.2):
                    help=f'time discarded before the analysis (default {transient:g} s, at '
                         'most half the duration)')
     p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
-                   help='RK4 step = vibrometer sample period, 1e-7 to 1e-3 s (default 1e-5)')
+                   help='RK4 step = vibrometer sample period, 1e-6 to 1e-3 s (default 1e-5)')
     start_arg(p)
 
 
@@ -62,7 +62,7 @@ def sweep_args(p, revs=300, skip=200, parallel=True):
     p.add_argument('--transient-revs', type=int, default=skip,
                    help=f'revolutions discarded before the section ({skip})')
     p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
-                   help='RK4 step, 1e-7 to 1e-3 s (1e-5)')
+                   help='RK4 step, 1e-6 to 1e-3 s (1e-5)')
     start_arg(p)
     if parallel:
         threads_arg(p)

@@ -212,7 +212,7 @@ def check_range(name: str, value, low: float | None = None, high: float | None =
 # name -> (low, high, unit) of the run settings (simulated time and RK4 step).
 RUN_RANGES = {
     'duration_s': (1e-6, 3600.0, 's'),
-    'step_s': (1e-7, 1e-3, 's'),
+    'step_s': (1e-6, 1e-3, 's'),         # = sample_rate_hz 1000 to 1e6 Hz (the engine's)
 }
 
 

@@ -51,7 +51,7 @@ def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
                **overrides) -> dict:
     """The node's parameter values with ``overrides`` (parameter names), the sample rate from
     ``step_s`` and real_time_factor 0, validated as the node validates them."""
-    step = check_range('step_s', step_s, 1e-6, 1e-3, 's')
+    step = check_range('step_s', step_s, *RUN_RANGES['step_s'])
     fs = float(round(1.0 / step, 6))
     v = S.defaults()
     for k in ('publish_rate_hz', 'decimated_rate_hz'):

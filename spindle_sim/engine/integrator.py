@@ -74,7 +74,7 @@ class Integrator:
         self.applied = {k: v[k] for k in RAMPED}     # what the current system was built with
         self.omega = self.omega_target = v['speed_rpm'] * RPM
         self.accel = v['spindle_acceleration_rpm_s'] * RPM
-        first = self.worker.build(BuildRequest(0, dict(v), self.omega, True, None))
+        first = self.worker.build(BuildRequest(dict(v), self.omega, True, None))
         if first.error:
             raise ValueError(first.error)
         self.info = {}
@@ -109,7 +109,8 @@ class Integrator:
 
     @property
     def ramping(self) -> bool:
-        return self.omega != self.omega_target or self.applied != self._targets()
+        return self.omega != self.omega_target or (self.applied != self._targets() and
+                                                   self._failed != self._targets())
 
     # -- the integrate thread --------------------------------------------------------------
     def _targets(self) -> dict:
@@ -173,8 +174,12 @@ class Integrator:
                 self.build_error = built.error
             self.log.error(f'stiffness retune failed, keeping the previous system: '
                            f'{built.error}')
-            # not again for the same targets: a new change (or a later speed) retries
-            self._failed = (self._targets(), self.omega_target)
+            # the fit steps toward these targets stop (the last good system stays); a new
+            # change of them retries; retunes for speed go on with the fits applied so far
+            if built.request.values != dict(self.values, **self.applied):
+                self._failed = self._targets()
+            else:
+                self._full_speed = built.request.speed     # not this exact build again
             return
         self._swap(built)
         with self.lock:
@@ -184,9 +189,8 @@ class Integrator:
     def _request(self, samples: int) -> BuildRequest | None:
         """What to build next, if anything (during a speed ramp: for the speed at the end of
         the next ``samples``)."""
-        if self._failed == (self._targets(), self.omega_target):
-            return None
-        fits = self.applied != self._targets() and self.next_index >= self._ramp_blocked_until
+        fits = (self.applied != self._targets() and self._failed != self._targets() and
+                self.next_index >= self._ramp_blocked_until)
         values = dict(self.values, **(self._next_values() if fits else self.applied))
         if fits:
             self._ramp_blocked_until = self.next_index + self.block   # one step per block
@@ -197,7 +201,7 @@ class Integrator:
             ahead = min(max(ahead, lo), hi)
             if fits or abs(ahead - self._requested_speed) >= RETUNE_RPM * RPM:
                 self._requested_speed = ahead
-                return BuildRequest(self.epoch, values, ahead, False, self.rest)
+                return BuildRequest(values, ahead, False, self.rest)
             return None
         if fits or self._full_speed != self.omega:
             # intermediate steps of a ramp reuse the rest state and the inner-ring table; the
@@ -206,7 +210,7 @@ class Integrator:
             self._requested_speed = self.omega
             if last:
                 self._full_speed = self.omega
-            return BuildRequest(self.epoch, values, self.omega, last, self.rest)
+            return BuildRequest(values, self.omega, last, self.rest)
         return None
 
     def _retune(self, samples: int, sync: bool) -> None:
@@ -218,8 +222,9 @@ class Integrator:
             if req is not None:
                 self._handle(self.worker.build(req))
             return
-        self._handle(self.worker.take())
-        if self.worker.idle:
+        built, idle = self.worker.poll()
+        self._handle(built)
+        if idle:
             req = self._request(samples)
             if req is not None:
                 self.worker.submit(req)

@@ -146,7 +146,7 @@ class Measurement:
         xy = self.ring.latest(n, end)
         s = {'window_s': xy.shape[1] / self.fs,
              'p2p': np.ptp(xy, axis=1) if xy.shape[1] else np.zeros(2)}
-        recent = [e for e in extent if end - n < e[0]]
+        recent = [e for e in extent if end - n < e[0] <= end]
         s['true_p2p'] = (np.max([e[2] for e in recent], axis=0) -
                          np.min([e[1] for e in recent], axis=0)) if recent else np.zeros(2)
         f_rot = speed_rpm / 60.0

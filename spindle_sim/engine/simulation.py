@@ -53,7 +53,6 @@ class Simulation:
     """
 
     def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
-        self.values = dict(values)
         self.sink = sink
         self.log = log
         self.rotor = rotor or rotor_model(values.get('rotor_model', 'lumped'))
@@ -77,6 +76,8 @@ class Simulation:
         self._anchor = None                     # (wall monotonic s, sim s) of the pacing
         self._next_spectrum = 0
         self._steady = True
+        self.sink_error = None                  # what stopped the sink, if anything
+        self._paced = 0                         # the last sample index paced for
         self.stats = dict(blocks=0, samples=0, overruns=0, resyncs=0, published_index=0,
                           clipped=0, max_lateness=0.0, spectra=0, decimated=0)
         self._warm_up()
@@ -114,6 +115,11 @@ class Simulation:
     @property
     def speed_rpm(self) -> float:
         return self.integ.speed_rpm
+
+    @property
+    def as_fast_as_possible(self) -> bool:
+        """real_time_factor 0: nothing is late, so a recorder may make the engine wait."""
+        return self._rtf <= 0
 
     @property
     def running(self) -> bool:
@@ -169,6 +175,8 @@ class Simulation:
                 diags += 1
             if progress:
                 progress(done / samples)
+        if self.sink_error is not None:
+            raise OSError(f'stopped after {done} of {samples} samples: {self.sink_error}')
         return dict(self.stats)
 
     # -- threads -----------------------------------------------------------------------------
@@ -220,7 +228,6 @@ class Simulation:
 
     def _measured(self, blk) -> None:
         if blk.changes:
-            self.values.update(blk.changes)
             self.meas.apply(blk.changes)
         self.meas.measure(blk)
         with self._lock:
@@ -272,8 +279,9 @@ class Simulation:
                             self.stats['spectra'] += 1
                     self._next_spectrum = last + max(1, int(round(
                         self.fs / self.meas.values['spectrum_rate_hz'])))
-            except Exception:
+            except Exception as exc:
                 if self._stop.is_set() or not self.sink.ok():
+                    self.sink_error = exc
                     self._stop.set()
                     return False
                 raise
@@ -298,7 +306,7 @@ class Simulation:
                 return 0.0
             if self._anchor is None or self._rtf_changed.is_set():
                 self._rtf_changed.clear()
-                self._anchor = (time.monotonic(), (first - 1) / self.fs)
+                self._anchor = (time.monotonic(), max(first - 1, self._paced) / self.fs)
             t = index / self.fs
             deadline = self._anchor[0] + (t - self._anchor[1]) / rtf
             wait = deadline - time.monotonic()
@@ -309,6 +317,7 @@ class Simulation:
             if self._stop.is_set():
                 return None
         lateness = time.monotonic() - deadline
+        self._paced = index
         if count:
             period = self.integ.block / self.fs / rtf
             if lateness > period:                       # not out before the next was due

@@ -96,21 +96,32 @@ class BackgroundSink:
         self.written = 0
         self._queue = queue.Queue(maxsize=QUEUE_MAX)
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name='spindle_sim.record',
-                                        daemon=True)
+        # not a daemon: a file still being finalized at exit is finished, not cut
+        self._thread = threading.Thread(target=self._run, name='spindle_sim.record')
         self._thread.start()
 
     @property
     def path(self) -> str:
         return self.inner.path
 
-    def write(self, key: str, data: bytes, log_ns: int) -> None:
+    def write(self, key: str, data: bytes, log_ns: int, wait: bool = False) -> None:
+        """Queue one message; when the queue is full, drop it (counted) or, with ``wait``
+        (a simulation running as fast as possible: nothing is late, so nothing may be lost),
+        wait for room."""
         if self._closed or self.error:
             return
-        try:
-            self._queue.put_nowait((key, data, int(log_ns)))
-        except queue.Full:
-            self.dropped += 1
+        item = (key, data, int(log_ns))
+        while True:
+            try:
+                if wait:
+                    self._queue.put(item, timeout=0.1)
+                else:
+                    self._queue.put_nowait(item)
+                return
+            except queue.Full:
+                if not wait or not self.ok():
+                    self.dropped += 1
+                    return
 
     def ok(self) -> bool:
         return not self.error and self._thread.is_alive()

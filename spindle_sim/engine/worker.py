@@ -26,7 +26,6 @@ MAX_SUBSTEPS = 16              # RK4 steps per sample at most
 
 @dataclass(frozen=True)
 class BuildRequest:
-    version: int               # the integrator's dynamics version when asked
     values: dict               # the dynamics parameters to build with (edge units)
     speed: float               # rad/s
     full: bool                 # exact fit models and a new equilibrium (else: ramp build)
@@ -69,6 +68,13 @@ class StiffnessWorker(threading.Thread):
         with self._cv:
             r, self._result = self._result, None
             return r
+
+    def poll(self) -> tuple:
+        """(finished build or None, idle) in one look: a build that finishes between a take
+        and an idle check would otherwise be asked for again."""
+        with self._cv:
+            r, self._result = self._result, None
+            return r, not self._busy and self._request is None
 
     def wait(self, timeout: float | None = None) -> Built | None:
         """Wait until the pending request is built (or none is pending); take the result."""

@@ -66,7 +66,11 @@ class SpindleSimNode(Node):
         self.last_status = None
         self.diag_timer = self.create_timer(1.0, self._on_diagnostics)
         if start:
-            self.engine.start()
+            self.start()
+
+    def start(self) -> None:
+        """Start the engine's threads."""
+        self.engine.start()
         v = self._values
         self.get_logger().info(
             f'spindle_sim running: {v["speed_rpm"]:g} rpm, clearance {v["clearance_um"]:g} um, '
@@ -111,7 +115,7 @@ class SpindleSimNode(Node):
         self.pubs[key].publish(data)
         rec = self.recorder
         if rec is not None:
-            rec.write(key, data, log_ns)
+            rec.write(key, data, log_ns, wait=self.engine.as_fast_as_possible)
 
     def ok(self) -> bool:
         return self.context.ok()
@@ -213,7 +217,9 @@ def main(argv=None) -> int:
     rc = 0
     try:
         if not stop.is_set():
-            node = SpindleSimNode(status_line=args.status)
+            node = SpindleSimNode(status_line=args.status, start=False)
+        if not stop.is_set():                  # (a first start compiles: signals wait)
+            node.start()
             executor = SingleThreadedExecutor()
             executor.add_node(node)
             while not stop.is_set() and rclpy.ok():
@@ -223,13 +229,18 @@ def main(argv=None) -> int:
     except (ValueError, ParameterException) as e:
         print(f'spindle_node: error: {e}', file=sys.stderr)
         rc = 2
+    except Exception as e:                     # noqa: BLE001 - one line, then a clean stop
+        print(f'spindle_node: error: {type(e).__name__}: {e}', file=sys.stderr)
+        rc = 1
     finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+        try:
+            if node is not None:
+                node.shutdown()
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+            for s, h in old.items():
+                signal.signal(s, h)
     return rc
 
 
