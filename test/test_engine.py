@@ -317,3 +317,22 @@ def test_paced_clearance_change_and_real_time_factors(model):
     assert sim.integ.divergences == 0
     ns = np.array(sink.clocks)
     assert np.all(np.diff(ns) == 10_000_000)          # every block, in order, none twice
+
+
+def test_a_sink_that_fails_ends_the_headless_run_with_its_error(model):
+    """A full disk under simulate --out: the run stops and says so (exit 1 from the CLI),
+    instead of reporting a complete file."""
+    class Full(Collect):
+        n = 0
+
+        def write(self, key, data, ns):
+            self.n += 1
+            if self.n > 50:
+                self.failed = True
+                raise OSError(28, 'No space left on device')
+
+        def ok(self):
+            return not getattr(self, 'failed', False)
+    sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, Full(), Log())
+    with pytest.raises(OSError, match='stopped after .* of 100000 samples.*No space left'):
+        sim.run(100000)
