@@ -133,3 +133,32 @@ def check_threads(args):
 
         from ..core.params import check_range
         check_range('threads', args.threads, 1, numba.config.NUMBA_NUM_THREADS, '')
+
+
+RIG_RANGES_RPM = ((6000.0, 8000.0), (12000.0, 14000.0))     # the rig's critical ranges (Fig. 22)
+
+
+def rig_args(p, count: int) -> None:
+    """A speed grid and the test rig's fits (paper Sec. 4: C_0 6 um, interference 10 um)."""
+    p.add_argument('--speed-rpm', type=float, nargs=3, default=[1000.0, 20000.0, float(count)],
+                   metavar=('FIRST', 'LAST', 'COUNT'),
+                   help=f'speed grid: first, last rpm and number of speeds (default 1000 20000 '
+                        f'{count})')
+    p.add_argument('--clearance-um', type=float, default=6.0,
+                   help='outer-ring clearance fit C_0, um (default 6: the rig, paper Sec. 4)')
+    p.add_argument('--interference-um', type=float, default=10.0,
+                   help='inner-ring interference fit, um (default 10: the rig)')
+
+
+def rig_speeds(args):
+    """The speeds (rpm) of --speed-rpm, each validated with the fits."""
+    import numpy as np
+
+    from ..core.params import validate_inputs
+    first, last, count = args.speed_rpm
+    if not (count >= 2 and count == int(count)):
+        raise ValueError(f'speed count={count:g} must be a whole number >= 2')
+    speeds = np.linspace(first, last, int(count))
+    for n in speeds:
+        validate_inputs(n, args.clearance_um, args.interference_um)
+    return speeds

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import finish, model_args
+from ._common import RIG_RANGES_RPM, finish, model_args, rig_args, rig_speeds
 
 
 def add_parsers(sub) -> None:
@@ -14,14 +14,7 @@ def add_parsers(sub) -> None:
     model_args(s)
     s.add_argument('--rotor', choices=('lumped', 'flexible'), default='lumped',
                    help='rotor model (default lumped)')
-    s.add_argument('--speed-rpm', type=float, nargs=3, default=[1000.0, 20000.0, 39.0],
-                   metavar=('FIRST', 'LAST', 'COUNT'),
-                   help='speed grid: first, last rpm and number of speeds (default 1000 20000 '
-                        '39)')
-    s.add_argument('--clearance-um', type=float, default=6.0,
-                   help='outer-ring clearance fit C_0, um (default 6: the rig, paper Sec. 4)')
-    s.add_argument('--interference-um', type=float, default=10.0,
-                   help='inner-ring interference fit, um (default 10: the rig)')
+    rig_args(s, 39)
     s.add_argument('--modes', type=int, default=6,
                    help='forward and backward whirl lines to keep (default 6)')
     s.add_argument('--output', metavar='PNG', default=None, help='draw the diagram to this PNG')
@@ -29,18 +22,11 @@ def add_parsers(sub) -> None:
 
 
 def cmd_campbell(args) -> int:
-    import numpy as np
-
     from ..core.flexible.campbell import campbell, plot_campbell
-    from ..core.params import load_model, validate_inputs
+    from ..core.params import load_model
     from ..core.rotor import rotor_model
 
-    first, last, count = args.speed_rpm
-    if not (count >= 2 and count == int(count)):
-        raise ValueError(f'speed count={count:g} must be a whole number >= 2')
-    speeds = np.linspace(first, last, int(count))
-    for n in speeds:
-        validate_inputs(n, args.clearance_um, args.interference_um)
+    speeds = rig_speeds(args)
     if not 1 <= args.modes <= 40:
         raise ValueError(f'modes={args.modes} is outside the allowed range 1 to 40')
     model = load_model(args.config)
@@ -49,7 +35,7 @@ def cmd_campbell(args) -> int:
     out = dict(rotor=args.rotor, clearance_um=args.clearance_um,
                interference_um=args.interference_um, speed_rpm=res['speed_rpm'].tolist(),
                forward_hz=res['forward_hz'].tolist(), backward_hz=res['backward_hz'].tolist(),
-               critical=res['critical'], rig_critical_ranges_rpm=[[6000, 8000], [12000, 14000]])
+               critical=res['critical'], rig_critical_ranges_rpm=[list(r) for r in RIG_RANGES_RPM])
     if args.output:
         fig = plot_campbell(res, title=f'Campbell diagram, {args.rotor} rotor, C0 '
                                        f'{args.clearance_um:g} um, I {args.interference_um:g} um')

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import finish, model_args, progress
-
-RIG_RANGES_RPM = ((6000.0, 8000.0), (12000.0, 14000.0))
+from ._common import RIG_RANGES_RPM, finish, model_args, progress, rig_args, rig_speeds
 
 
 def add_parsers(sub) -> None:
@@ -28,14 +26,7 @@ def add_parsers(sub) -> None:
     s.add_argument('--probe-station', metavar='STATION', default=None,
                    help="where the vibrometer looks (default: the model's own, flexible: "
                         'shaft_end)')
-    s.add_argument('--speed-rpm', type=float, nargs=3, default=[1000.0, 20000.0, 20.0],
-                   metavar=('FIRST', 'LAST', 'COUNT'),
-                   help='speed grid: first, last rpm and number of speeds (default 1000 20000 '
-                        '20)')
-    s.add_argument('--clearance-um', type=float, default=6.0,
-                   help='outer-ring clearance fit C_0, um (default 6: the rig)')
-    s.add_argument('--interference-um', type=float, default=10.0,
-                   help='inner-ring interference fit, um (default 10: the rig)')
+    rig_args(s, 20)
     s.add_argument('--duration-s', type=float, default=0.4, metavar='S',
                    help='simulated time per speed (default 0.4)')
     s.add_argument('--transient-s', type=float, default=0.2, metavar='S',
@@ -45,17 +36,11 @@ def add_parsers(sub) -> None:
 
 
 def cmd_fig22(args) -> int:
-    import numpy as np
-
     from ..core.params import check_range, load_model, validate_run
     from ..engine import headless as H
 
-    first, last, count = args.speed_rpm
-    if not (count >= 2 and count == int(count)):
-        raise ValueError(f'speed count={count:g} must be a whole number >= 2')
-    for n in (first, last):
-        check_range('speed_rpm', n, 1.0, 24000.0, 'rpm')
-    speeds = np.linspace(first, last, int(count))
+    speeds = rig_speeds(args)
+    check_range('speed_rpm', float(speeds.min()), 1.0, 24000.0, 'rpm')
     model = load_model(args.config)
     transient = validate_run(args.duration_s, args.transient_s, 1e-5, float(speeds.min()))
     rows = []
