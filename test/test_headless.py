@@ -66,3 +66,38 @@ def test_short_recording_still_carries_the_speed(tmp_path, capsys):
     assert main(['analyze', str(path), '--json']) == 0
     a = json.loads(capsys.readouterr().out)['files'][0]
     assert a['speed_source'] == 'recording' and a['speed_rpm'] == pytest.approx(10000)
+
+
+def test_headless_never_overwrites_and_a_signal_finalizes_the_file(tmp_path, capsys):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from spindle_sim.io.mcap_reader import BagReader
+    path = tmp_path / 'r.mcap'
+    path.write_bytes(b'precious')
+    assert main(['simulate', '--duration-s', '0.05', '--out', str(path)]) == 1
+    assert 'exists' in capsys.readouterr().err and path.read_bytes() == b'precious'
+    assert main(['simulate', '--duration-s', '0.05', '--out', str(path), '--force']) == 0
+    assert main(['simulate', '--duration-s', '1e9', '--out', str(tmp_path / 'x.mcap')]) == 2
+    assert main(['simulate', '--duration-s', '0.05', '--force']) == 2     # --force needs --out
+    root = Path(__file__).resolve().parents[1]
+    for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+        out = tmp_path / f'{sig.name}.mcap'
+        proc = subprocess.Popen([sys.executable, '-m', 'spindle_sim.cli', 'simulate',
+                                 '--duration-s', '600', '--out', str(out)],
+                                env=dict(os.environ, PYTHONPATH=str(root)),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        end = time.monotonic() + 120
+        while time.monotonic() < end and not (out.exists() and out.stat().st_size > 2e6):
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == code, err
+        assert 'Traceback' not in err and f'stopped by {sig.name}' in err
+        with BagReader(out) as r:
+            assert r.status.complete                      # summary and indexes written
+            assert sum(1 for _ in r.messages('/vibrometer/displacement', raw=True)) > 10

@@ -307,6 +307,34 @@ def test_parameters_apply_while_running_and_rejections_name_the_range(ctx):
         stop(node, lis, ex)
 
 
+def test_malformed_parameter_types_are_rejected_and_the_node_goes_on(ctx):
+    """A ParameterValue type 10, 99 or 255 on either set service: a rejection with the
+    reason, no exception in the executor; the node keeps publishing and accepts good sets."""
+    from rcl_interfaces.srv import SetParametersAtomically
+    node, lis, ex = start(ctx, {'real_time_factor': 0.0})
+    cli = lis.create_client(SetParameters, '/spindle_sim/set_parameters')
+    atom = lis.create_client(SetParametersAtomically, '/spindle_sim/set_parameters_atomically')
+    try:
+        assert cli.wait_for_service(timeout_sec=10.0) and atom.wait_for_service(10.0)
+        for t in (10, 99, 255):
+            bad = ParameterMsg(name='speed_rpm', value=ParameterValue(type=t))
+            res = call(ex, cli, SetParameters.Request(parameters=[
+                bad, param_msg('clearance_um', 5.0)]))
+            assert [r.successful for r in res.results] == [False, False]
+            assert f'parameter type {t}' in res.results[0].reason
+            res = call(ex, atom, SetParametersAtomically.Request(parameters=[bad]))
+            assert not res.result.successful and 'speed_rpm' in res.result.reason
+        assert node.get_parameter('clearance_um').value == 4.0
+        res = call(ex, cli, SetParameters.Request(parameters=[param_msg('clearance_um', 5.0)]))
+        assert res.results[0].successful
+        n = len(lis.clocks)
+        spin_until(ex, lambda: len(lis.clocks) > n + 20, 20.0, 'blocks after the requests')
+        r = node.set_parameters([Parameter('record_path', value='/tmp/a\0b')])[0]
+        assert not r.successful and 'NUL' in r.reason
+    finally:
+        stop(node, lis, ex)
+
+
 def test_warns_near_a_critical_speed(ctx):
     node, lis, ex = start(ctx, {'real_time_factor': 0.0, 'spindle_acceleration_rpm_s':
                                 100000.0})

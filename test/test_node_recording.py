@@ -108,6 +108,12 @@ def test_record_path_change_finalizes_and_bad_path_is_an_error_not_a_stop(ctx, t
         spin_until(ex, lambda: any(d['level'] == 2 and 'record' in d['message']
                                    for d in lis.diags[-2:]), 10.0, 'an ERROR diagnostic')
         spin_until(ex, lambda: len(lis.clocks) > n + 10, 10.0, 'the simulation going on')
+        # switching recording off clears the ERROR
+        assert node.set_parameters([Parameter('record_path', value='')])[0].successful
+        k = len(lis.diags)
+        spin_until(ex, lambda: len(lis.diags) > k + 1, 10.0, 'diagnostics after')
+        assert 'record' not in lis.diags[-1]['message'] and lis.diags[-1]['level'] < 2
+        assert lis.diags[-1]['recording_error'] == ''
     finally:
         stop(node, lis, ex)
     second = next(folder.glob('*.mcap'))

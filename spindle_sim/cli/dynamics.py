@@ -36,6 +36,8 @@ def add_parsers(sub) -> None:
                            help="the node's parameters (a ros__parameters file such as "
                                 'config/spindle_sim.yaml: vibrometer, seed, spectrum, ...); '
                                 'the operating-point flags still apply')
+            p.add_argument('--force', action='store_true',
+                           help='with --out: replace an existing file (never done otherwise)')
             p.add_argument('--ideal-vibrometer', action='store_true',
                            help='with --out: record the true displacement (no runout, noise, '
                                 'filter)')
@@ -153,7 +155,7 @@ def cmd_simulate(args) -> int:
     if args.out:
         return _simulate_to_mcap(args)
     _refuse(args, 'applies only with --out', compression='--compression',
-            ideal_vibrometer='--ideal-vibrometer')
+            ideal_vibrometer='--ideal-vibrometer', force='--force')
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
     model = load_model(args.config)
     values = _engine_values(args, model)
@@ -202,11 +204,19 @@ def _simulate_to_mcap(args) -> int:
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
     try:
         out = H.record(model, values, args.out, args.duration_s,
-                       compression=values['record_compression'],
+                       compression=values['record_compression'], overwrite=args.force,
                        progress=(lambda f: update(int(100 * f))) if bar else None)
     finally:
         if bar:
             bar.close()
+    if out['stopped_by']:                    # SIGINT / SIGTERM: the file is finalized
+        import signal
+        print(f'spindle-sim simulate: stopped by {signal.Signals(out["stopped_by"]).name} '
+              f'after {out["simulated_s"]:g} s; wrote {out["path"]} (complete, indexed)',
+              file=sys.stderr)
+        if args.json:
+            finish(args, out, [])
+        return 128 + out['stopped_by']
     out.update(speed_rpm=values['speed_rpm'], clearance_um=values['clearance_um'],
                interference_um=values['interference_um'],
                ideal_vibrometer=args.ideal_vibrometer, rotor_model=values['rotor_model'])

@@ -77,21 +77,41 @@ def samples_for(values: dict, duration_s: float) -> int:
 
 
 def record(model, values: dict, path: str, duration_s: float, compression: str = 'none',
-           progress=None, rotor=None, log=None) -> dict:
-    """Simulate ``duration_s`` and write the node's topics to ``path`` (MCAP)."""
+           progress=None, rotor=None, log=None, overwrite: bool = False) -> dict:
+    """Simulate ``duration_s`` and write the node's topics to ``path`` (MCAP; an existing
+    file only with ``overwrite``). SIGINT / SIGTERM (in the main thread) end the run early
+    with the file finalized: ``stopped_by`` names the signal."""
+    import os
+    import signal
+    import threading
     total = samples_for(values, duration_s)
     if values['speed_rpm'] <= 0:
         raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
+    if not overwrite and os.path.exists(path):
+        raise FileExistsError(f'{path}: exists; give another name or --force to replace it')
     sim = Simulation(values, model, None, log or StderrLog(False), rotor)
+    stopped = []
+
+    def stop(signum, frame):
+        stopped.append(signum)
+        sim.interrupt()
+    main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     t0 = time.perf_counter()
-    with McapSink(path, compression=compression) as sink:
-        sim.sink = sink
-        sim.run(total, diagnostics_every=int(round(values['sample_rate_hz'])),
-                progress=progress)
+    try:
+        with McapSink(path, compression=compression, overwrite=overwrite) as sink:
+            sim.sink = sink
+            sim.run(total, diagnostics_every=int(round(values['sample_rate_hz'])),
+                    progress=progress)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    total = sim.stats['published_index']
     wall = time.perf_counter() - t0
     fs = values['sample_rate_hz']
     return {'path': str(path), 'simulated_s': round(total / fs, 9), 'wall_s': wall,
             'real_time_factor': total / fs / wall, 'samples': total,
+            'stopped_by': stopped[0] if stopped else None,
             'messages': {TOPIC_NAMES[k]: n for k, n in sink.counts.items()}}
 
 

@@ -175,6 +175,9 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
                 check_range(name, v, spec.low, spec.high, spec.unit)
     if 'record_topics' in changed:
         record_topics(values['record_topics'])
+    if 'record_path' in changed and '\0' in str(values['record_path']):
+        raise ValueError('record_path: a path cannot hold a NUL byte (\\0); allowed: a file or '
+                         "folder name, or '' for no recording")
     if {'rotor_model', 'probe_station'} & set(changed):
         from ..core.rotor import rotor_model
         rotor_model(values['rotor_model']).station(values['probe_station'] or None)

@@ -102,6 +102,10 @@ class Simulation:
         for t in self._threads:
             t.join(max(0.0, deadline - time.monotonic()))
 
+    def interrupt(self) -> None:
+        """End :meth:`run` after the chunk in hand (signal-safe: sets a flag)."""
+        self._stop.set()
+
     def apply(self, changes: dict) -> None:
         """Validated parameter changes: at the next block boundary (the pacing at once)."""
         if 'real_time_factor' in changes:

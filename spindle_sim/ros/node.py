@@ -22,6 +22,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
@@ -60,6 +61,7 @@ class SpindleSimNode(Node):
         self.record_error = ''
         self.engine = Simulation(self._values, self._model, self, self.get_logger())
         self._start_recording()
+        self._guard_parameter_types()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.status_line = status_line
@@ -100,6 +102,31 @@ class SpindleSimNode(Node):
                 text = text[:REASON_MAX] + '...'
             return SetParametersResult(successful=False, reason=text)
         return SetParametersResult(successful=True)
+
+    def _guard_parameter_types(self) -> None:
+        """A request with a ParameterValue type rclpy does not know (10, 99, 255) makes its
+        service callback raise, which ends the executor: answer it with a rejection instead."""
+        known = {t.value for t in Parameter.Type}
+        for srv in self.services:
+            atomic = srv.srv_name.endswith('/set_parameters_atomically')
+            if not (atomic or srv.srv_name.endswith('/set_parameters')):
+                continue
+
+            def guarded(request, response, inner=srv.callback, atomic=atomic):
+                bad = [p for p in request.parameters if p.value.type not in known]
+                if not bad:
+                    return inner(request, response)
+                why = '; '.join(f'{p.name}: parameter type {p.value.type} is not a ROS '
+                                'parameter type (0-9)' for p in bad)[:REASON_MAX]
+                if atomic:
+                    response.result = SetParametersResult(successful=False, reason=why)
+                else:
+                    response.results = [SetParametersResult(
+                        successful=False, reason=why if p.value.type not in known else
+                        'not set: another parameter of the request has an unknown type')
+                        for p in request.parameters]
+                return response
+            srv.callback = guarded
 
     def _on_parameters_set(self, parameters) -> None:
         changes = {p.name: p.value for p in parameters if p.name in S.SPEC}
