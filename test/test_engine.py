@@ -336,3 +336,26 @@ def test_a_sink_that_fails_ends_the_headless_run_with_its_error(model):
     sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, Full(), Log())
     with pytest.raises(OSError, match='stopped after .* of 100000 samples.*No space left'):
         sim.run(100000)
+
+
+CORNERS = [(n, c, u, i) for n in (0.0, 24000.0) for c in (0.0, 30.0) for u in (0.0, 2000.0)
+           for i in (0.0, 30.0)]
+
+
+@pytest.mark.parametrize('speed,clearance,unbalance,interference', CORNERS)
+def test_corners_of_the_parameter_box_integrate_or_are_refused_by_name(
+        model, speed, clearance, unbalance, interference):
+    """Every corner of speed x clearance x unbalance x interference: the validator refuses it
+    with a reason naming the combination, or the engine integrates it without diverging."""
+    try:
+        values = H.values_for(model, speed_rpm=speed, clearance_um=clearance,
+                              unbalance_gmm=unbalance, interference_um=interference)
+    except ValueError as e:
+        text = str(e)
+        assert 'unbalance_gmm' in text and 'speed_rpm' in text or 'clearance_um' in text, text
+        return
+    log = Log()
+    sim = Simulation(values, model, Collect(), log)
+    sim.run(30000)
+    assert sim.integ.divergences == 0, log.errors[:1]
+    assert np.all(np.isfinite(sim.snapshot()['p2p']))

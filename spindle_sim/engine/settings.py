@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ..core.analysis import WINDOWS
-from ..core.params import (INPUT_RANGES, RPM, UM, SpindleModel, check_range, validate_inputs,
-                           with_inputs)
+from ..core.params import (GMM, INPUT_RANGES, RPM, UM, SpindleModel, check_range,
+                           validate_inputs, with_inputs)
 from ..core.vibrometer import VibrometerConfig
 from ..interface import FRAME_ID, RECORDABLE
 
@@ -190,6 +190,8 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
         speeds = {op.speed} | ({speed_now_rpm * RPM} if speed_now_rpm is not None else set())
         for w in speeds:
             check_clearance_domain(m, replace(op, speed=w))
+    if touched | (set(changed) & {'unbalance_gmm'}) or speed_now_rpm is None:
+        check_unbalance_force(m, op, values, speed_now_rpm)
     fs = values['sample_rate_hz']
     _whole('publish_rate_hz', fs / values['publish_rate_hz'],
            'sample_rate_hz / publish_rate_hz (samples per block)')
@@ -201,6 +203,33 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
     return op
 
 
+
+
+def check_unbalance_force(model: SpindleModel, op, values: dict, speed_now_rpm=None) -> None:
+    """Refuse an unbalance whose rotating force U w^2 at the highest speed of the run (target or
+    current) exceeds what either support's bore contact holds within the contact table's reach
+    (the dynamics stops such a run as diverged): the combination is named, with the largest
+    unbalance allowed at that speed."""
+    import math
+
+    from ..core.clearance import TABLE_REACH, contact_law, effective_clearance, support_force
+    w = max(op.speed, (speed_now_rpm or 0.0) * RPM)
+    force = model.unbalance * w * w
+    if force == 0.0:
+        return
+    k, n, gc, hc, nb, series = contact_law(model)
+    cap = math.inf
+    for side in ('left', 'right'):
+        c = effective_clearance(model, side, op.clearance, w)
+        c_s = c * nb if series else c
+        cap = min(cap, abs(support_force(c_s + TABLE_REACH, 0.0, c, k, n, gc, hc, nb,
+                                         series)[0]))
+    if force > cap:
+        raise ValueError(
+            f'unbalance_gmm={values["unbalance_gmm"]!r} at speed_rpm={w / RPM:g}: a rotating '
+            f'force of {force:.0f} N, beyond the {cap:.0f} N a support holds within the bore '
+            f'contact model at clearance_um={values["clearance_um"]:g}; allowed unbalance at '
+            f'this speed up to {cap / (w * w) / GMM:.0f} g mm (or a lower speed)')
 
 
 def record_topics(text: str) -> tuple:
