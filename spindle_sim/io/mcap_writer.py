@@ -24,7 +24,7 @@ from __future__ import annotations
 import errno as _errno
 import os
 import threading
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
@@ -103,15 +103,8 @@ class QosProfile:
 
     def as_dict(self) -> dict[str, Any]:
         """The mapping in rosbag2's key order (``qos.cpp``, ``convert<Rosbag2QoS>::encode``)."""
-        def d(t: tuple[int, int]) -> dict[str, int]:
-            return {'sec': t[0], 'nsec': t[1]}
-        return {
-            'history': self.history, 'depth': self.depth, 'reliability': self.reliability,
-            'durability': self.durability, 'deadline': d(self.deadline),
-            'lifespan': d(self.lifespan), 'liveliness': self.liveliness,
-            'liveliness_lease_duration': d(self.liveliness_lease_duration),
-            'avoid_ros_namespace_conventions': self.avoid_ros_namespace_conventions,
-        }
+        return {k: {'sec': v[0], 'nsec': v[1]} if isinstance(v, tuple) else v
+                for k, v in asdict(self).items()}
 
 
 QOS_DEFAULT = QosProfile()
@@ -203,31 +196,25 @@ class _DirectFile:
     """Unbuffered writes to a file descriptor, position tracked, errors named by file."""
 
     def __init__(self, path: str, overwrite: bool) -> None:
-        self.path = path
+        self.path, self.pos, self.fd = path, 0, None
         flags = os.O_WRONLY | os.O_CREAT | getattr(os, 'O_CLOEXEC', 0)
-        flags |= os.O_TRUNC if overwrite else os.O_EXCL
+        self.fd = self._os(os.open, 'cannot create the recording', path,
+                           flags | (os.O_TRUNC if overwrite else os.O_EXCL), 0o644)
+
+    def _os(self, fn, what: str, *args):
         try:
-            self.fd: int | None = os.open(path, flags, 0o644)
+            return fn(*args)
         except OSError as exc:
-            raise RecordingError(exc.errno, f'cannot create the recording: {exc.strerror}',
-                                 path) from exc
-        self.pos = 0
+            raise RecordingError(exc.errno, f'{what}: {exc.strerror}', self.path) from exc
 
     def write(self, data: Any) -> int:
         mv = memoryview(data).cast('B')
         total = mv.nbytes
-        done = 0
-        try:
-            while done < total:
-                n = _os_write(self.fd, mv[done:])
-                if n <= 0:
-                    raise OSError(_errno.EIO, 'short write')
-                done += n
-        except OSError as exc:
-            self.pos += done
-            raise RecordingError(exc.errno, f'cannot write the recording at byte {self.pos}: '
-                                 f'{exc.strerror}', self.path) from exc
-        self.pos += total
+        while mv.nbytes:
+            n = self._os(_os_write, f'cannot write the recording at byte {self.pos}', self.fd,
+                         mv)
+            self.pos += n
+            mv = mv[n:]
         return total
 
     def tell(self) -> int:
@@ -237,20 +224,12 @@ class _DirectFile:
         pass
 
     def sync(self) -> None:
-        try:
-            os.fsync(self.fd)
-        except OSError as exc:
-            raise RecordingError(exc.errno, f'cannot sync the recording: {exc.strerror}',
-                                 self.path) from exc
+        self._os(os.fsync, 'cannot sync the recording', self.fd)
 
     def close(self) -> None:
         fd, self.fd = self.fd, None
         if fd is not None:
-            try:
-                os.close(fd)
-            except OSError as exc:
-                raise RecordingError(exc.errno, f'cannot close the recording: {exc.strerror}',
-                                     self.path) from exc
+            self._os(os.close, 'cannot close the recording', fd)
 
 
 class BagWriter:
@@ -418,16 +397,16 @@ class BagWriter:
             if not (0 <= log_time < 2**64 and 0 <= pub_time < 2**64):
                 raise ValueError(f'message times must be in [0, 2**64) ns, got {log_time_ns}, '
                                  f'{publish_time_ns}')
-            before = self._file.pos
-            self._guard(self._mcap.add_message, t.channel_id, log_time, data, pub_time, 0)
+            chunk = self._chunked(self._mcap.add_message, t.channel_id, log_time, data, pub_time,
+                                  0)
             t.count += 1
             self._count += 1
+            if chunk:
+                self._flushed = self._count
             if self._start is None or log_time < self._start:
                 self._start = log_time
             if self._end is None or log_time > self._end:
                 self._end = log_time
-            if self._file.pos != before:
-                self._after_chunk()
 
     def write_msg(self, topic: str, value: Any, log_time_ns: int | None = None,
                   publish_time_ns: int | None = None) -> None:
@@ -454,10 +433,7 @@ class BagWriter:
         """Finish the chunk being filled now (so a crash cannot lose it)."""
         with self._lock:
             self._check_open()
-            before = self._file.pos
-            self._guard(self._mcap.flush)
-            if self._file.pos != before:
-                self._after_chunk()
+            self._chunked(self._mcap.flush)
 
     def close(self) -> None:
         """Finish the file (final chunk, metadata, summary, footer). Idempotent.
@@ -470,38 +446,23 @@ class BagWriter:
                 return
             self._closed = True
             if self._error is not None:
-                self._close_file_quietly()
-                return
-            try:
-                before = self._file.pos
-                self._mcap.flush()
-                if self._file.pos != before:
-                    self._chunks += 1
-                self._flushed = self._count
-                self._write_metadata()
-                self._mcap.finish()
-                if self._fsync:
-                    self._file.sync()
-                self._file.close()
-            except BaseException as exc:
-                self._error = exc
-                self._close_file_quietly()
-                if isinstance(exc, OSError) and not isinstance(exc, RecordingError):
-                    raise RecordingError(exc.errno, f'cannot finish the recording: {exc}',
-                                         self.path) from exc
-                raise
+                return self._close_file_quietly()
+            self._chunked(self._mcap.flush)
+            self._guard(self._write_metadata)
+            self._guard(self._mcap.finish)
+            if self._fsync:
+                self._guard(self._file.sync)
+            self._guard(self._file.close)
 
     def __enter__(self) -> 'BagWriter':
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
+        try:
             self.close()
-        else:
-            try:
-                self.close()
-            except Exception:  # do not mask the error that ended the with block
-                pass
+        except Exception:  # do not mask the error that ended the with block
+            if exc_type is None:
+                raise
 
     # -- internals
     def _check_open(self) -> None:
@@ -522,11 +483,17 @@ class BagWriter:
                 raise RecordingError(exc.errno, str(exc), self.path) from exc
             raise
 
-    def _after_chunk(self) -> None:
+    def _chunked(self, fn, *args) -> bool:
+        """``fn`` through :meth:`_guard`; True, chunk counted (and synced), if it wrote one."""
+        before = self._file.pos
+        self._guard(fn, *args)
+        if self._file.pos == before:
+            return False
         self._chunks += 1
         self._flushed = self._count
         if self._fsync:
             self._guard(self._file.sync)
+        return True
 
     def _write_metadata(self) -> None:
         topics = list(self._topics.values())
