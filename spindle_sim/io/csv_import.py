@@ -35,10 +35,11 @@ import numpy as np
 __all__ = ['MeasuredDataWarning', 'MeasuredSeries', 'import_csv', 'import_mcap',
            'length_factor']
 
-_LENGTH = {'m': 1.0, 'mm': 1e-3, 'um': 1e-6, 'µm': 1e-6, 'μm': 1e-6, 'micron': 1e-6,
-           'microns': 1e-6, 'micrometer': 1e-6, 'micrometre': 1e-6, 'nm': 1e-9}
+# keys as _norm_unit leaves them (lower case, µ/μ as u)
+_LENGTH = {'m': 1.0, 'mm': 1e-3, 'um': 1e-6, 'micron': 1e-6, 'microns': 1e-6,
+           'micrometer': 1e-6, 'micrometre': 1e-6, 'nm': 1e-9}
 _VOLT = {'v': 1.0, 'mv': 1e-3}
-_TIME = {'s': 1.0, 'sec': 1.0, 'ms': 1e-3, 'us': 1e-6, 'µs': 1e-6, 'μs': 1e-6, 'ns': 1e-9}
+_TIME = {'s': 1.0, 'sec': 1.0, 'ms': 1e-3, 'us': 1e-6, 'ns': 1e-9}
 _TIME_NAMES = re.compile(r'^(time|t|zeit|sec|seconds|timestamp|time_s)$', re.IGNORECASE)
 _UNIT_IN_NAME = re.compile(r'^(.*?)\s*[\[(]\s*([^\])]*)\s*[\])]\s*$')
 _DELIMS = (',', ';', '\t')
@@ -76,9 +77,8 @@ def _norm_unit(u: str) -> str:
 def length_factor(unit: str, scale_um_per_v: float | None = None, *, where: str = '') -> float:
     """Metres per unit of ``unit`` (µm/mm/m/nm, or V/mV times ``scale_um_per_v``)."""
     u = _norm_unit(unit)
-    lengths = {_norm_unit(k): v for k, v in _LENGTH.items()}
-    if u in lengths:
-        return lengths[u]
+    if u in _LENGTH:
+        return _LENGTH[u]
     if u in _VOLT:
         if scale_um_per_v is None:
             raise ValueError(f'{where}displacement in {unit!r} needs scale_um_per_v (the '
@@ -89,38 +89,25 @@ def length_factor(unit: str, scale_um_per_v: float | None = None, *, where: str 
     raise ValueError(f'{where}unknown displacement unit {unit!r} (use m, mm, um, nm, V or mV)')
 
 
-def _time_factor(unit: str, where: str) -> float:
-    u = _norm_unit(unit)
-    times = {_norm_unit(k): v for k, v in _TIME.items()}
-    if u in times:
-        return times[u]
-    raise ValueError(f'{where}unknown time unit {unit!r} (use s, ms, us or ns)')
+def _split(line: str, delim: str, trim: bool = False) -> list[str]:
+    """The fields of ``line``, unquoted; ``trim``: without the empty trailing ones."""
+    f = line.split() if delim == ' ' else [
+        x.strip().strip('"').strip("'").strip() for x in line.split(delim)]
+    while trim and f and not f[-1]:
+        f.pop()
+    return f
 
 
-def _split(line: str, delim: str) -> list[str]:
-    if delim == ' ':
-        return line.split()
-    return [f.strip().strip('"').strip("'").strip() for f in line.split(delim)]
-
-
-def _trim(fields: list[str]) -> list[str]:
-    while fields and fields[-1] == '':
-        fields = fields[:-1]
-    return fields
-
-
-def _is_number(s: str, decimal: str) -> bool:
-    if decimal == ',':
-        s = s.replace(',', '.')
+def _is_number(s: str, decimal: str = '.') -> bool:
     try:
-        float(s)
+        float(s.replace(',', '.') if decimal == ',' else s)
     except ValueError:
         return False
     return True
 
 
 def _numeric_row(line: str, delim: str, decimal: str) -> bool:
-    f = _trim(_split(line, delim))
+    f = _split(line, delim, True)
     return len(f) >= 2 and all(_is_number(x, decimal) for x in f)
 
 
@@ -165,8 +152,7 @@ def _name_and_unit(field: str) -> tuple[str, str | None]:
 
 def _is_unit(s: str) -> bool:
     u = _norm_unit(s.strip('[]() '))
-    return (u in {_norm_unit(k) for k in _LENGTH} or u in _VOLT
-            or u in {_norm_unit(k) for k in _TIME})
+    return u in _LENGTH or u in _VOLT or u in _TIME
 
 
 def _pick(spec: Any, names: list[str], where: str, what: str) -> int:
@@ -229,7 +215,7 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
             raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
     else:
         hdr_idx = next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None)
-    ncols = len(_trim(_split(lines[first_data], delim)))
+    ncols = len(_split(lines[first_data], delim, True))
     units_row: list[str] | None = None
     names: list[str]
     hdr_units: list[str | None]
@@ -238,14 +224,14 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         hdr_units = [None] * ncols
         notes.append('no header row: columns taken by position')
     else:
-        fields = _trim(_split(lines[hdr_idx], delim))
+        fields = _split(lines[hdr_idx], delim, True)
         # A row of bare units between the names and the data ("s;um;um")?
         if fields and all(_is_unit(f) or f == '' for f in fields) and any(fields):
             above = next((i for i in range(hdr_idx - 1, -1, -1) if lines[i].strip()), None)
             if above is not None and header_row is None:
                 units_row = [f.strip('[]() ') for f in fields]
                 hdr_idx = above
-                fields = _trim(_split(lines[hdr_idx], delim))
+                fields = _split(lines[hdr_idx], delim, True)
         parsed = [_name_and_unit(f) for f in fields]
         names = [p[0] or f'column{i}' for i, p in enumerate(parsed)]
         hdr_units = [p[1] for p in parsed]
@@ -280,8 +266,7 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
             u = hdr_units[i]
             if u is None:
                 return unit is not None or hdr_idx is None
-            nu = _norm_unit(u)
-            return nu in {_norm_unit(k) for k in _LENGTH} or nu in _VOLT
+            return _norm_unit(u) in _LENGTH or _norm_unit(u) in _VOLT
         cands = [i for i in range(len(names)) if i != ti and displacement_like(i)]
         for i in range(len(names)):
             u = hdr_units[i]
@@ -316,7 +301,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         notes.append(f'{"xy"[k]} from {names[c]} [{u}]' + (
             f' at {scales[k]:g} um/V' if _norm_unit(u) in _VOLT else ''))
     tu = time_unit or hdr_units[ti] or 's'
-    tfac = _time_factor(tu, where_hdr)
+    tfac = _TIME.get(_norm_unit(tu))
+    if tfac is None:
+        raise ValueError(f'{where_hdr}unknown time unit {tu!r} (use s, ms, us or ns)')
     notes.append(f'time from {names[ti]} [{tu}]')
     if delim != ',':
         notes.append('delimiter ' + {';': 'semicolon', '\t': 'tab', ' ': 'space'}[delim]
@@ -340,9 +327,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     def first_bad() -> tuple[int, str] | None:
         for k, ln in enumerate(text_rows):
             f = _split(ln, delim)
-            if len(f) != ncols and len(_trim(f)) != ncols:
+            if len(f) != ncols and len(_split(ln, delim, True)) != ncols:
                 return k, f'ragged row: {len(f)} fields, the data has {ncols}'
-            j = next((j for j in want if not _is_number(f[j], '.')), None)
+            j = next((j for j in want if not _is_number(f[j])), None)
             if j is not None:
                 return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
         return None
