@@ -26,11 +26,6 @@ import re
 import sys
 from pathlib import Path
 
-__all__ = [
-    'SEPARATOR', 'MessageDefinitionError', 'ament_prefixes', 'definition_file',
-    'message_definition', 'message_dependencies', 'normalize_type', 'type_hash',
-]
-
 SEPARATOR = '=' * 80
 
 # rosbag2_cpp/src/rosbag2_cpp/message_definitions/local_message_definition_source.cpp
@@ -47,13 +42,6 @@ class MessageDefinitionError(LookupError):
     """A message type could not be found or understood in the ament prefixes."""
 
 
-def ament_prefixes() -> tuple[str, ...]:
-    """The ament prefixes searched: ``$AMENT_PREFIX_PATH`` entries, else ``sys.prefix``."""
-    env = os.environ.get('AMENT_PREFIX_PATH', '')
-    prefixes = tuple(p for p in env.split(os.pathsep) if p)
-    return prefixes or (sys.prefix,)
-
-
 def _split(type_name: str) -> tuple[str, str, str]:
     m = _TYPE_NAME.match(type_name)
     if not m:
@@ -64,85 +52,68 @@ def _split(type_name: str) -> tuple[str, str, str]:
 
 def normalize_type(type_name: str) -> str:
     """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``."""
+    return '/'.join(_split(type_name))
+
+
+def _prefixes(given: tuple[str, ...] | None) -> tuple[str, ...]:
+    """``given``, else the ``$AMENT_PREFIX_PATH`` entries, else ``sys.prefix``."""
+    env = tuple(p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p)
+    return tuple(given or ()) or env or (sys.prefix,)
+
+
+def _file(type_name: str, ext: str, prefixes: tuple[str, ...]) -> Path:
+    """``<prefix>/share/<pkg>/<ns>/<Type><ext>`` in the first prefix that has it."""
     pkg, ns, name = _split(type_name)
-    return f'{pkg}/{ns}/{name}'
-
-
-def definition_file(type_name: str, ext: str = '.msg',
-                    prefixes: tuple[str, ...] | None = None) -> Path:
-    """Path of ``<prefix>/share/<pkg>/<ns>/<Type><ext>`` in the first prefix that has it."""
-    pkg, ns, name = _split(type_name)
-    searched = []
-    for prefix in prefixes or ament_prefixes():
-        path = Path(prefix) / 'share' / pkg / ns / f'{name}{ext}'
-        if path.is_file():
-            return path
-        searched.append(str(path))
-    raise MessageDefinitionError(
-        f'no {ext} file for {type_name!r}; looked in: {", ".join(searched)} '
-        '(set AMENT_PREFIX_PATH to the prefix holding share/<pkg>/msg)')
-
-
-def message_dependencies(text: str, package: str) -> list[str]:
-    """Dependencies of one ``.msg`` text in rosbag2's order (sorted, ``pkg/Type`` names)."""
-    deps = set()
-    for m in _MSG_FIELD_TYPE.finditer(text):
-        t = m.group(1)
-        if t in _PRIMITIVES:
-            continue
-        deps.add(t if '/' in t else f'{package}/{t}')
-    return sorted(deps)
+    paths = [Path(p) / 'share' / pkg / ns / f'{name}{ext}' for p in prefixes]
+    found = next((p for p in paths if p.is_file()), None)
+    if found is None:
+        raise MessageDefinitionError(
+            f'no {ext} file for {type_name!r}; looked in: {", ".join(map(str, paths))} '
+            '(set AMENT_PREFIX_PATH to the prefix holding share/<pkg>/msg)')
+    return found
 
 
 @functools.lru_cache(maxsize=256)
-def _read_msg(type_name: str, prefixes: tuple[str, ...]) -> str:
-    path = definition_file(type_name, '.msg', prefixes)
+def _read_msg(type_name: str, prefixes: tuple[str, ...]) -> tuple[str, list[str]]:
+    """The ``.msg`` text verbatim and its dependencies in rosbag2's order (sorted)."""
     # rosbag2 reads the bytes verbatim; newline='' keeps CR/LF exactly as in the file.
-    with open(path, encoding='utf-8', newline='') as f:
-        return f.read()
+    with open(_file(type_name, '.msg', prefixes), encoding='utf-8', newline='') as f:
+        text = f.read()
+    pkg = _split(type_name)[0]
+    deps = {t if '/' in t else f'{pkg}/{t}' for t in _MSG_FIELD_TYPE.findall(text)
+            if t not in _PRIMITIVES}
+    return text, sorted(deps)
 
 
-@functools.lru_cache(maxsize=128)
-def _full_text(type_name: str, prefixes: tuple[str, ...]) -> str:
+def message_definition(type_name: str, prefixes: tuple[str, ...] | None = None) -> str:
+    """The ``ros2msg`` schema text rosbag2 would store for ``type_name``."""
+    _split(type_name)
+    prefixes = _prefixes(prefixes)
     seen: set[str] = set()
 
     def append(name: str, depth: int) -> str:
         if depth <= 0:
             raise MessageDefinitionError(
                 f'reached max recursion depth resolving definition of {type_name}')
-        text = _read_msg(name, prefixes)
+        text, deps = _read_msg(name, prefixes)
         out = [text]
-        for dep in message_dependencies(text, _split(name)[0]):
+        for dep in deps:
             if dep not in seen:
                 seen.add(dep)
-                out.append(f'\n{SEPARATOR}\nMSG: {dep}\n')
-                out.append(append(dep, depth - 1))
+                out += [f'\n{SEPARATOR}\nMSG: {dep}\n', append(dep, depth - 1)]
         return ''.join(out)
-
     return append(type_name, _MAX_DEPTH)
-
-
-def message_definition(type_name: str, prefixes: tuple[str, ...] | None = None) -> str:
-    """The ``ros2msg`` schema text rosbag2 would store for ``type_name``."""
-    _split(type_name)
-    return _full_text(type_name, tuple(prefixes) if prefixes else ament_prefixes())
-
-
-@functools.lru_cache(maxsize=128)
-def _hash(type_name: str, prefixes: tuple[str, ...]) -> str:
-    full = normalize_type(type_name)
-    path = definition_file(full, '.json', prefixes)
-    try:
-        with open(path, encoding='utf-8') as f:
-            doc = json.load(f)
-        for entry in doc['type_hashes']:
-            if entry['type_name'] == full:
-                return str(entry['hash_string'])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise MessageDefinitionError(f'{path}: cannot read the type hash: {exc}') from exc
-    raise MessageDefinitionError(f'{path}: no type hash for {full}')
 
 
 def type_hash(type_name: str, prefixes: tuple[str, ...] | None = None) -> str:
     """The ``RIHS01_<sha256>`` type hash of ``type_name`` from its ``.json`` file."""
-    return _hash(type_name, tuple(prefixes) if prefixes else ament_prefixes())
+    full = normalize_type(type_name)
+    path = _file(full, '.json', _prefixes(prefixes))
+    try:
+        with open(path, encoding='utf-8') as f:
+            hashes = {e['type_name']: e['hash_string'] for e in json.load(f)['type_hashes']}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise MessageDefinitionError(f'{path}: cannot read the type hash: {exc}') from exc
+    if full not in hashes:
+        raise MessageDefinitionError(f'{path}: no type hash for {full}')
+    return str(hashes[full])
