@@ -63,11 +63,6 @@ def load(path, speed_rpm=None, filter_window=5, t_start=None, duration=None,
         if p.endswith('.mcap'):
             opts = {k: v for k, v in (csv_options or {}).items()
                     if k in ('topic', 'unit', 'scale_um_per_v')}
-            if 'topic' not in opts:
-                from .io.mcap_reader import BagReader
-                with BagReader(p) as r:
-                    if OUR_TOPIC in r.topics:         # our recordings: every sample
-                        opts['topic'] = OUR_TOPIC
             s = import_mcap(p, **opts)
         else:
             s = import_csv(p, **(csv_options or {}))

@@ -120,3 +120,32 @@ def test_compare_mcap_against_csv(tmp_path, capsys):
     assert out['pairs'][0]['sim']['samples'] == 30000
     assert main(['compare', str(tmp_path / 'sim.mcap')]) == 2
     assert 'pairs' in capsys.readouterr().err
+
+
+def test_analyze_and_compare_of_a_truncated_recording_pick_the_displacement_topic(tmp_path,
+                                                                                   capsys):
+    """Issue 13: a cut-off recording of ours (displacement + spectrum + diagnostics) is used up to
+    the damage with the displacement topic chosen by default, as for a complete file."""
+    from spindle_sim.io.cdr import displacement_cloud, spectrum_array
+    from spindle_sim.io.mcap_writer import QOS_SENSOR_DATA, BagWriter
+    t, x, y = _signal(30000)
+    full = tmp_path / 'full.mcap'
+    with BagWriter(str(full), chunk_size=64 * 1024) as w:
+        w.add_topic('/vibrometer/displacement', 'sensor_msgs/msg/PointCloud2', QOS_SENSOR_DATA)
+        w.add_topic('/vibrometer/spectrum', 'std_msgs/msg/Float64MultiArray')
+        for a in range(0, len(t), 1000):
+            stamp = int(round(t[a] * 1e9))
+            w.write_msg('/vibrometer/displacement',
+                        displacement_cloud(stamp, x[a:a + 1000], y[a:a + 1000], sample_rate=FS),
+                        stamp)
+            w.write_msg('/vibrometer/spectrum', spectrum_array(np.abs(x[a:a + 64])), stamp)
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(full.read_bytes()[:int(full.stat().st_size * 0.7)])
+    capsys.readouterr()
+    assert main(['analyze', str(cut), '--speed-rpm', '10000', '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert 16 < doc['files'][0]['samples'] < 30000
+    assert main(['compare', str(cut), str(full), '--speed-rpm', '10000', '--json',
+                 '--output', str(tmp_path / 'c.png')]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 16 < out['pairs'][0]['sim']['samples'] < 30000

@@ -395,6 +395,7 @@ def _finish(t: np.ndarray, x: np.ndarray, y: np.ndarray | None, source: str,
                           tuple(notes) + tuple(f'warning: {w}' for w in warns))
 
 
+_OUR_TOPIC = '/vibrometer/displacement'  # the simulator's own, every sample
 _MCAP_TYPES = ('geometry_msgs/msg/Vector3Stamped', 'geometry_msgs/msg/PointStamped',
                'std_msgs/msg/Float64MultiArray', 'sensor_msgs/msg/PointCloud2')
 
@@ -425,6 +426,8 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
                     for _ in reader.messages(raw=True):
                         pass
                 cands = [t for t, ty in reader.topics.items() if ty in _MCAP_TYPES]
+            if _OUR_TOPIC in cands:  # a recording of ours, complete or cut off
+                cands = [_OUR_TOPIC]
             if len(cands) != 1:
                 raise ValueError(f'{path}: {"several" if cands else "no"} topics of a '
                                  f'measurable type ({", ".join(cands) or "none"}); give topic= '
