@@ -696,3 +696,27 @@ def test_every_type_round_trips_through_writer_and_both_libraries(tmp_path, type
 def test_type_hash_is_the_librarys(type_name):
     """Our hash comes from the .json beside the .msg; rosbags computes it from the definition."""
     assert msgdefs.type_hash(type_name) == cdr.TYPESTORE.hash_rihs01(type_name)
+
+
+@pytest.mark.parametrize('size', [0, 100])
+def test_recover_nothing_to_recover_writes_nothing(tmp_path, small_chunks, size, capsys):
+    """Issue 13: an empty or 100-byte input says so, exit 1, no output file."""
+    src = tmp_path / f'in_{size}.mcap'
+    src.write_bytes(small_chunks.read_bytes()[:size])
+    out = tmp_path / 'out.mcap'
+    assert mcap_recover_main([str(src), str(out)]) == 1
+    assert 'nothing to recover' in capsys.readouterr().err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == [src.name]
+
+
+def test_recover_never_overwrites_without_force(tmp_path, small_chunks, capsys):
+    """Issue 13: an existing OUT is kept unless --force."""
+    out = tmp_path / 'out.mcap'
+    out.write_bytes(b'precious')
+    assert mcap_recover_main([str(small_chunks), str(out)]) == 1
+    assert 'exists' in capsys.readouterr().err and out.read_bytes() == b'precious'
+    with pytest.raises(FileExistsError):
+        recover(small_chunks, out)
+    assert mcap_recover_main([str(small_chunks), str(out), '--force']) == 0
+    with BagReader(out) as r:
+        assert r.status.used_summary and sum(1 for _ in r.messages(raw=True)) > 0

@@ -14,12 +14,15 @@ What this adds to the libraries: ``mcap`` has no recovery in Python (its readers
 first damaged chunk), and the Go CLI is not obtainable here; the output keeps rosbag2's layout
 (:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the report says what was lost.
 
-``mcap_recover_main(argv)`` is the command line (``spindle-sim mcap-recover IN OUT [--json]``).
+``mcap_recover_main(argv)`` is the command line (``spindle-sim mcap-recover IN OUT [--force]
+[--json]``): it never replaces an existing OUT without ``--force``, and writes nothing (exit 1)
+when there is nothing to recover.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from dataclasses import asdict, dataclass, field
@@ -63,16 +66,24 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str = 'none',
-            chunk_size: int = DEFAULT_CHUNK_SIZE) -> RecoverResult:
+            chunk_size: int = DEFAULT_CHUNK_SIZE, overwrite: bool = False,
+            allow_empty: bool = True) -> RecoverResult:
     """Rewrite ``src`` (complete, cut or damaged) into a complete MCAP at ``dst``.
 
     Raises :class:`~spindle_sim.io.mcap_reader.McapFormatError` (ValueError) for input that is
-    not a ROS 2 MCAP file and :class:`~spindle_sim.io.mcap_writer.RecordingError` (OSError) if
-    ``dst`` cannot be written.
+    not a ROS 2 MCAP file, ``FileExistsError`` if ``dst`` exists (unless ``overwrite``),
+    ``ValueError`` if no message could be read (unless ``allow_empty``; nothing is written then)
+    and :class:`~spindle_sim.io.mcap_writer.RecordingError` (OSError) if ``dst`` cannot be
+    written.
     """
     src, dst = os.fspath(src), os.fspath(dst)
     if _same_file(src, dst):
         raise ValueError(f'{dst}: the output must not be the input file')
+
+    def refuse_existing() -> None:
+        if not overwrite and os.path.lexists(dst):
+            raise FileExistsError(errno.EEXIST, 'the output exists (--force replaces it)', dst)
+    refuse_existing()
     if compression not in COMPRESSIONS:
         raise ValueError(f'compression {compression!r} is not one of {", ".join(COMPRESSIONS)}')
     tmp = os.path.join(os.path.dirname(os.path.abspath(dst)),
@@ -122,9 +133,13 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
                     lost = None
             skipped += [{'offset': at, 'reason': why, 'topics': {}}
                         for at, why in st.damaged_chunks[len(skipped):]]
+            if not counts and not allow_empty:
+                raise ValueError(f'{src}: nothing to recover: no complete message in the file'
+                                 + (f' ({st.reason})' if st.reason else ''))
             for cid in sorted(reader.channels):
                 topic_of(cid)
             writer.close()
+            refuse_existing()
             os.replace(tmp, dst)
         except BaseException:
             try:
@@ -156,6 +171,7 @@ def _parser(prog: str = 'spindle-sim mcap-recover') -> argparse.ArgumentParser:
                     'killed) into a complete, indexed one holding every complete message.')
     p.add_argument('input', metavar='IN', help='the damaged .mcap file (left untouched)')
     p.add_argument('output', metavar='OUT', help='the repaired .mcap file to write')
+    p.add_argument('--force', action='store_true', help='replace OUT if it exists')
     p.add_argument('--compression', choices=sorted(COMPRESSIONS), default='none',
                    help='chunk compression of the output (default: none, as rosbag2)')
     p.add_argument('--json', action='store_true',
@@ -167,11 +183,13 @@ def _parser(prog: str = 'spindle-sim mcap-recover') -> argparse.ArgumentParser:
 
 def mcap_recover_main(argv: list[str] | None = None,
                       prog: str = 'spindle-sim mcap-recover') -> int:
-    """Command line of :func:`recover`; 0 on success, 1 if the input or output is unusable."""
+    """Command line of :func:`recover`; 0 on success, 1 if the input or output is unusable,
+    nothing could be recovered, or OUT exists (without ``--force``)."""
     from ..clitools import error_text, print_json
     args = _parser(prog).parse_args(argv)
     try:
-        res = recover(args.input, args.output, compression=args.compression)
+        res = recover(args.input, args.output, compression=args.compression,
+                      overwrite=args.force, allow_empty=False)
     except (McapFormatError, RecordingError, ValueError, OSError) as exc:
         print(f'{prog}: error: {error_text(exc)}', file=sys.stderr)
         return 1
