@@ -23,6 +23,7 @@ What this module adds to the libraries:
 
 from __future__ import annotations
 
+import functools
 import os
 import struct
 import warnings
@@ -242,12 +243,9 @@ class BagReader:
         if dec is None:
             schema = self.schemas[self.channels[channel_id].schema_id]
             name = cdr._canon(schema.name)
-            if name in cdr.SUPPORTED_TYPES:
-                def dec(data, _n=name):
-                    return cdr.decode(_n, data)
-            elif name in cdr.TYPESTORE.types:
-                def dec(data, _n=name):
-                    return cdr.deserialize(_n, data)
+            if name in cdr.SUPPORTED_TYPES or name in cdr.TYPESTORE.types:
+                fn = cdr.decode if name in cdr.SUPPORTED_TYPES else cdr.deserialize
+                dec = functools.partial(fn, name)
             else:  # not in the Jazzy typestore: the schema text, by mcap-ros2-support
                 from mcap_ros2.decoder import DecoderFactory
                 dec = DecoderFactory().decoder_for('cdr', schema)

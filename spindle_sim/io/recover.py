@@ -25,6 +25,7 @@ import argparse
 import errno
 import os
 import sys
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 
 from mcap.records import Chunk, Message, MessageIndex
@@ -58,13 +59,6 @@ class RecoverResult:
         return asdict(self)
 
 
-def _same_file(a: str, b: str) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return os.path.realpath(a) == os.path.realpath(b)
-
-
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str = 'none',
             chunk_size: int = DEFAULT_CHUNK_SIZE, overwrite: bool = False,
             allow_empty: bool = True) -> RecoverResult:
@@ -77,7 +71,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
     written.
     """
     src, dst = os.fspath(src), os.fspath(dst)
-    if _same_file(src, dst):
+    if os.path.realpath(src) == os.path.realpath(dst):
         raise ValueError(f'{dst}: the output must not be the input file')
 
     def refuse_existing() -> None:
@@ -151,10 +145,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             except OSError:
                 pass
             raise
-        lost_total: dict[str, int] = {}
-        for s in skipped:
-            for topic, n in s['topics'].items():
-                lost_total[topic] = lost_total.get(topic, 0) + n
+        lost_total = dict(sum((Counter(s['topics']) for s in skipped), Counter()))
         return RecoverResult(
             src=src, dst=dst, messages=sum(counts.values()), topics=counts,
             channels=len(writer.topics), chunks_read=st.chunks, source_size=st.file_size,
