@@ -1,0 +1,103 @@
+"""Soak: the node at real_time_factor 1 for ``--minutes`` (default 10), its memory and CPU.
+
+Samples the node's RSS and CPU time every 10 s (from /proc), and its /diagnostics (overruns,
+divergences, level). Prints the RSS slope (least squares over the second half, MB/h; target
+< 5 MB/h), the CPU share, the overruns and the worst level seen.
+
+    .venv/bin/python bench/bench_soak.py [--minutes 10]
+"""
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from spindle_sim.ros import messages as msgs  # noqa: E402
+
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def node_command():
+    exe = Path(sys.executable).parent / 'spindle_node'
+    return [str(exe)] if exe.exists() else [sys.executable, '-m', 'spindle_sim.ros.node']
+
+
+def rss_mb(pid: int) -> float:
+    with open(f'/proc/{pid}/status') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024.0
+    return float('nan')
+
+
+def cpu_s(pid: int) -> float:
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--minutes', type=float, default=10.0, help='soak time (10)')
+    args = p.parse_args(argv)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
+    node = subprocess.Popen(node_command() + ['--ros-args', '-p', "record_path:=''"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    probe = rclpy.create_node('soak_probe')
+    diags = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.append(msgs.diagnostic_values(m)), 10)
+    ex = SingleThreadedExecutor()
+    ex.add_node(probe)
+    samples = []
+    try:
+        end = time.monotonic() + 60
+        while len(diags) < 2 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        t0, c0 = time.monotonic(), cpu_s(node.pid)
+        d0 = diags[-1]
+        stop = t0 + 60 * args.minutes
+        nxt = t0
+        while time.monotonic() < stop:
+            if time.monotonic() >= nxt:
+                samples.append((time.monotonic() - t0, rss_mb(node.pid)))
+                nxt += 10.0
+            ex.spin_once(timeout_sec=0.1)
+        t1, c1 = time.monotonic(), cpu_s(node.pid)
+        d1 = diags[-1]
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.wait(timeout=30)
+        ex.shutdown(timeout_sec=1.0)
+        probe.destroy_node()
+        rclpy.try_shutdown()
+    t, rss = np.array(samples).T
+    half = t >= t[-1] / 2
+    slope = np.polyfit(t[half], rss[half], 1)[0] * 3600.0
+    worst = max(d['level'] for d in diags[-int(60 * args.minutes):])
+    print(f'soak of {args.minutes:g} min at real_time_factor 1 (default settings)')
+    print(f'  RSS {rss[0]:.0f} -> {rss[-1]:.0f} MB; slope over the second half {slope:+.1f} MB/h '
+          f'(target < 5 MB/h: {"ok" if slope < 5 else "MISSED"})')
+    print(f'  CPU {100 * (c1 - c0) / (t1 - t0):.1f} % of one core; overruns '
+          f'{int(d1["overruns"]) - int(d0["overruns"])}; divergences {d1["divergences"]}; '
+          f'worst /diagnostics level {worst}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
