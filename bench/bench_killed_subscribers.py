@@ -26,6 +26,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from spindle_sim.ros import messages as msgs  # noqa: E402
 
+sys.path.insert(0, str(ROOT / 'bench'))
+from bench_node import node_command  # noqa: E402
+
 STALLED = r"""
 import time, rclpy
 from rclpy.qos import qos_profile_sensor_data
@@ -42,11 +45,6 @@ n.create_subscription(Clock, '/clock', lambda m: None, 10)
 print('ready', flush=True)
 time.sleep(3600)                          # never spins: its readers fill up and stall
 """
-
-
-def node_command():
-    exe = Path(sys.executable).parent / 'spindle_node'
-    return [str(exe)] if exe.exists() else [sys.executable, '-m', 'spindle_sim.ros.node']
 
 
 def rtf_between(diags, t0, t1):

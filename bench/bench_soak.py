@@ -27,13 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from spindle_sim.ros import messages as msgs  # noqa: E402
 
-CLK_TCK = os.sysconf('SC_CLK_TCK')
-
-
-def node_command():
-    exe = Path(sys.executable).parent / 'spindle_node'
-    return [str(exe)] if exe.exists() else [sys.executable, '-m', 'spindle_sim.ros.node']
-
+sys.path.insert(0, str(ROOT / 'bench'))
+from bench_node import cpu_seconds, node_command  # noqa: E402
 
 def rss_mb(pid: int) -> float:
     with open(f'/proc/{pid}/status') as f:
@@ -41,12 +36,6 @@ def rss_mb(pid: int) -> float:
             if line.startswith('VmRSS:'):
                 return int(line.split()[1]) / 1024.0
     return float('nan')
-
-
-def cpu_s(pid: int) -> float:
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
 def main(argv=None) -> int:
@@ -69,7 +58,7 @@ def main(argv=None) -> int:
         end = time.monotonic() + 60
         while len(diags) < 2 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-        t0, c0 = time.monotonic(), cpu_s(node.pid)
+        t0, c0 = time.monotonic(), cpu_seconds(node.pid)
         d0 = diags[-1]
         stop = t0 + 60 * args.minutes
         nxt = t0
@@ -78,7 +67,7 @@ def main(argv=None) -> int:
                 samples.append((time.monotonic() - t0, rss_mb(node.pid)))
                 nxt += 10.0
             ex.spin_once(timeout_sec=0.1)
-        t1, c1 = time.monotonic(), cpu_s(node.pid)
+        t1, c1 = time.monotonic(), cpu_seconds(node.pid)
         d1 = diags[-1]
     finally:
         node.send_signal(signal.SIGINT)

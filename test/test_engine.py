@@ -14,36 +14,9 @@ from spindle_sim.engine.diagnostics import DiagnosticsReporter
 from spindle_sim.engine.integrator import Integrator
 from spindle_sim.engine.simulation import Simulation
 
+from fakes import Collect, Log
+
 FS = 100e3
-
-
-class Log:
-    def __init__(self):
-        self.errors = []
-
-    def info(self, text):
-        pass
-
-    warning = info
-
-    def error(self, text):
-        self.errors.append(text)
-
-
-class Collect:
-    """A sink keeping the sample stamps of every message, by topic."""
-
-    def __init__(self):
-        self.clocks = []
-        self.counts = {}
-
-    def write(self, key, data, ns):
-        self.counts[key] = self.counts.get(key, 0) + 1
-        if key == 'clock':
-            self.clocks.append(ns)
-
-    def ok(self):
-        return True
 
 
 def test_ramp_is_continuous_and_lands_on_the_target(model):

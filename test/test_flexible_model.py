@@ -109,30 +109,12 @@ def test_simulation_with_the_flexible_rotor_streams_without_divergence(model, ro
     from spindle_sim.engine import settings as S
     from spindle_sim.engine.simulation import Simulation
 
-    class Log:
-        def __init__(self):
-            self.errors = []
-
-        def info(self, text):
-            pass
-
-        warning = info
-
-        def error(self, text):
-            self.errors.append(text)
-
-    class Sink:
-        def __init__(self):
-            self.n = 0
-
-        def write(self, key, data, ns):
-            self.n += 1
-
-    log, sink = Log(), Sink()
+    from fakes import Collect, Log
+    log, sink = Log(), Collect()
     sim = Simulation(dict(S.defaults(), real_time_factor=0.0), model, sink, log, rotor=rotor)
     sim.run(20000)
     assert sim.integ.divergences == 0, log.errors[:2]
-    assert sink.n > 0
+    assert sink.counts.get('displacement', 0) > 0
     assert sim.integ.station == 'shaft_end'
 
 
