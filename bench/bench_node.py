@@ -139,16 +139,26 @@ def main(argv=None) -> int:
                    help='measurement at real_time_factor 1 (CPU, overruns, latency)')
     p.add_argument('--fast-seconds', type=float, default=10.0,
                    help='measurement at real_time_factor 0 (real-time factor reached)')
+    p.add_argument('--rotor', action='append', choices=('lumped', 'flexible'),
+                   help='rotor_model of the node (repeat for both, measured one after the '
+                   "other in this run); default: the node's default")
     args = p.parse_args(argv)
     rclpy.init()
     try:
-        paced = run(args, 1.0, args.seconds, displacement=True)
-        fast = run(args, 0.0, args.fast_seconds, displacement=False)
+        for rotor in args.rotor or [None]:
+            extra = () if rotor is None else ('-p', f'rotor_model:={rotor}')
+            paced = run(args, 1.0, args.seconds, displacement=True, extra=extra)
+            fast = run(args, 0.0, args.fast_seconds, displacement=False, extra=extra)
+            report(paced, fast, rotor or 'default')
     finally:
         rclpy.try_shutdown()
+    return 0
+
+
+def report(paced, fast, rotor):
     lat = paced.get('latency', np.zeros(0)) * 1e3
-    print(f'spindle_sim node, default settings (ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}, '
-          f'{os.cpu_count()} cores)')
+    print(f'spindle_sim node, default settings, rotor_model {rotor} '
+          f'(ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} cores)')
     ok_cpu = paced['cpu'] <= 0.10
     ok_over = paced['overruns'] == 0
     ok_rtf = fast['rtf'] >= 30
@@ -166,7 +176,6 @@ def main(argv=None) -> int:
           f'topic, over {fast["wall"]:.0f} s)')
     print(f'  other processes on the machine used {paced["others"]:.2f} / {fast["others"]:.2f} '
           'cores during the two runs (the probe in this process not counted)')
-    return 0
 
 
 if __name__ == '__main__':

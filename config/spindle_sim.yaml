@@ -30,7 +30,7 @@
     record_path: ''                       # a .mcap file, or a folder for time-stamped files
     record_topics: ''                     # comma-separated, empty = every published topic
     record_compression: none              # none | zstd | lz4
-    rotor_model: lumped                   # lumped | flexible (read-only)
+    rotor_model: flexible                 # flexible | lumped (read-only)
     probe_station: ''                     # '' = the model's default station (read-only)
     frame_id: spindle_shaft_end           # (read-only)
     # the laser vibrometer model (spindle_sim/core/vibrometer.py explains the values)

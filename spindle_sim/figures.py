@@ -30,8 +30,13 @@ def _um(v):
 class FigureSet:
     """Draws the figures into ``outdir``; ``quick`` uses coarser sweeps (for tests)."""
 
-    def __init__(self, model: SpindleModel, outdir, quick=False, progress=None, threads=None):
+    def __init__(self, model: SpindleModel, outdir, quick=False, progress=None, threads=None,
+                 rotor: str = 'lumped'):
+        from .core.rotor import rotor_model
         self.model = model
+        self.rotor = rotor_model(rotor)
+        nd, j = self.rotor.n_dof, self.rotor.probe_index()
+        self.jx, self.jy, self.jvx = j, j + 1, nd + j      # probe x, y, x velocity
         self.out = Path(outdir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.quick = quick
@@ -52,13 +57,13 @@ class FigureSet:
         if self.quick:
             revs, skip = min(revs, 60), min(skip, 40)
         return an.sweep(model or self.model, ops, n_rev=revs, n_skip=skip, start=start,
-                        threads=self.threads)
+                        threads=self.threads, rotor=self.rotor)
 
     def _steady(self, op, duration=1.0, transient=0.5, start='equilibrium', model=None):
         if self.quick:
             duration, transient = min(duration, 0.3), min(transient, 0.15)
         return an.steady_run(model or self.model, op, duration=duration, transient=transient,
-                             start=start)
+                             start=start, rotor=self.rotor)
 
     # figures
     def fig03_06(self):
@@ -102,17 +107,17 @@ class FigureSet:
         r = results[(4.0, 10.0)]
         import matplotlib.pyplot as plt
         fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained', sharex=True)
-        plots.plot_bifurcation(speeds, r.sections[:, :, 1], ax=axes[0],
+        plots.plot_bifurcation(speeds, r.sections[:, :, self.jy], ax=axes[0],
                                title='Fig. 9 analogue: C0 4 um, dI 10 um, each speed from '
                                      'its static equilibrium')
-        plots.plot_curves(speeds, {'x_r': r.max_amplitude('x_r') * 1e6,
-                                   'y_r': r.max_amplitude('y_r') * 1e6}, marker=None,
+        plots.plot_curves(speeds, {'x_r': r.max_amplitude('x') * 1e6,
+                                   'y_r': r.max_amplitude('y') * 1e6}, marker=None,
                           xlabel='speed (rpm)', ylabel='max |displacement| (um)', ax=axes[1])
         self._save(fig, 'fig09_bifurcation.png')
         # route: motion classes against speed
         route = _route(speeds, r.motions)
         self.route = route
-        j = _first_peak(r.max_amplitude('x_r'))
+        j = _first_peak(r.max_amplitude('x'))
         self._cmp('Fig. 9 first amplitude peak (first critical)', 7450.0,
                   float(speeds[j]) if j is not None else None, 'rpm',
                   'first local maximum of max|x_r| (2X meets the ring pendulum mode)')
@@ -121,7 +126,7 @@ class FigureSet:
                   nonper[0]['from_rpm'] if nonper else None, 'rpm')
         fig, ax = plt.subplots(figsize=(9, 4.2), layout='constrained')
         for (c, i), res in results.items():
-            ax.plot(speeds, res.max_amplitude('y_r') * 1e6, lw=0.9, label=f'C0 {c:g}, dI {i:g}')
+            ax.plot(speeds, res.max_amplitude('y') * 1e6, lw=0.9, label=f'C0 {c:g}, dI {i:g}')
         ax.set_xlabel('speed (rpm)')
         ax.set_ylabel('max |y_r| (um)')
         ax.set_title('Fig. 11 analogue: three fits')
@@ -130,11 +135,11 @@ class FigureSet:
         self._save(fig, 'fig11_bifurcation_fits.png')
         for (c, i), paper in (((4.0, 12.0), 22.32), ((4.0, 10.0), 24.16), ((2.0, 10.0), None)):
             res = results[(c, i)]
-            j = _first_peak(res.max_amplitude('x_r'))
+            j = _first_peak(res.max_amplitude('x'))
             self._cmp(f'Fig. 11 first-critical speed, C0 {c:g} dI {i:g}', None,
                       float(speeds[j]) if j is not None else None, 'rpm')
             self._cmp(f'Fig. 11 peak amplitude at first critical, C0 {c:g} dI {i:g}', paper,
-                      _um(res.max_amplitude('y_r')[j]) if j is not None else None, 'um',
+                      _um(res.max_amplitude('y')[j]) if j is not None else None, 'um',
                       'max |y_r| (sag included) at the first max|x_r| peak; the paper also '
                       'prints 26.77 um for a 4 um clearance: its values do not map uniquely '
                       'to its three fits')
@@ -150,8 +155,9 @@ class FigureSet:
             i0 = run.steady
             st = run.trajectory.states
             m = res.motions[0]
-            plots.plot_phase_poincare(st[i0, 0], st[i0, 6], res.sections[0][:, 0],
-                                      res.sections[0][:, 6], ax=ax,
+            plots.plot_phase_poincare(st[i0, self.jx], st[i0, self.jvx],
+                                      res.sections[0][:, self.jx],
+                                      res.sections[0][:, self.jvx], ax=ax,
                                       title=f'{n} rpm: {m.label if m else "diverged"} '
                                             f'(paper {paper[n]})')
             self._cmp(f'Fig. 10 motion at {n} rpm', paper[n], m.label if m else 'diverged', '')
@@ -165,11 +171,11 @@ class FigureSet:
         fs = tr.sample_rate
         fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained')
         sl = run.steady
-        plots.plot_time_series(tr.t[sl][:3000], {'x_r': run.signal('x_r')[:3000],
-                                                 'y_r': run.signal('y_r')[:3000]},
+        plots.plot_time_series(tr.t[sl][:3000], {'x_r': run.signal('x')[:3000],
+                                                 'y_r': run.signal('y')[:3000]},
                                title='Fig. 12 analogue: 10000 rpm, C0 4 um, dI 10 um', ax=axes[0])
-        f, ax_ = an.amplitude_spectrum(run.signal('x_r'), fs)
-        _, ay = an.amplitude_spectrum(run.signal('y_r'), fs)
+        f, ax_ = an.amplitude_spectrum(run.signal('x'), fs)
+        _, ay = an.amplitude_spectrum(run.signal('y'), fs)
         plots.plot_spectrum(f, {'x_r': ax_, 'y_r': ay}, f_rot=op.speed / (2 * math.pi),
                             fmax=1000, ax=axes[1])
         self._save(fig, 'fig12_time_spectrum.png')
@@ -185,7 +191,7 @@ class FigureSet:
         spectra_c, spectra_i = {}, {}
         for c in (0.0, 4.0, 8.0, 12.0):
             r = self._steady(_op(10000, c, 10.0))
-            ax.plot(r.trajectory.t[r.steady][:2000], r.signal('y_r')[:2000] * 1e6, lw=0.8,
+            ax.plot(r.trajectory.t[r.steady][:2000], r.signal('y')[:2000] * 1e6, lw=0.8,
                     label=f'C0 {c:g} um')
         ax.set_xlabel('time (s)')
         ax.set_ylabel('y_r (um)')
@@ -203,7 +209,7 @@ class FigureSet:
                                                                     'C0 4 um')):
             curves = {}
             for label, r in group.items():
-                f, a = an.amplitude_spectrum(r.signal('x_r'), r.trajectory.sample_rate)
+                f, a = an.amplitude_spectrum(r.signal('x'), r.trajectory.sample_rate)
                 curves[label] = a
             plots.plot_spectrum(f, curves, f_rot=10000 / 60, fmax=600, ax=ax,
                                 title=f'Fig. 14 analogue (x_r), 10000 rpm, {title}')
@@ -222,7 +228,7 @@ class FigureSet:
         orbits = {}
         for c in (0.0, 4.0, 8.0, 12.0):
             r = self._steady(_op(4000, c, 10.0))
-            orbits[f'C0 {c:g} um'] = (r.signal('x_r'), r.signal('y_r'))
+            orbits[f'C0 {c:g} um'] = (r.signal('x'), r.signal('y'))
             rc = self._steady(_op(4000, c, 10.0), transient=0.0, start='centre')
             ranges[c] = (r.summary['range'], rc.summary['range'])
         plots.plot_orbits(orbits, title='Fig. 15 analogue: 4000 rpm, dI 10 um', ax=axes[0])
@@ -230,7 +236,7 @@ class FigureSet:
         range_i = {}
         for i in (6.0, 10.0, 14.0, 18.0):
             r = self._steady(_op(4000, 4.0, i))
-            orbits[f'dI {i:g} um'] = (r.signal('x_r'), r.signal('y_r'))
+            orbits[f'dI {i:g} um'] = (r.signal('x'), r.signal('y'))
             rc = self._steady(_op(4000, 4.0, i), transient=0.0, start='centre')
             range_i[i] = (r.summary['range'], rc.summary['range'])
         plots.plot_orbits(orbits, title='Fig. 16 analogue: 4000 rpm, C0 4 um', ax=axes[1])
@@ -252,25 +258,25 @@ class FigureSet:
         res17 = {}
         for c in (2.0, 4.0):
             res17[c] = self._sweep([_op(4500, c, i) for i in interf])
-            for d, style in (('x_r', '--'), ('y_r', '-')):
+            for d, style in (('x', '--'), ('y', '-')):
                 axes[0].plot(interf, res17[c].max_amplitude(d) * 1e6, style, marker='o', ms=3,
                              label=f'C0 {c:g} um, {d[0]}')
         axes[0].set_xlabel('interference fit (um)')
         axes[0].set_title('Fig. 17 analogue: 4500 rpm')
         for c, paper in ((2.0, 1.43), (4.0, 1.06)):
-            a = res17[c].max_amplitude('x_r')
+            a = res17[c].max_amplitude('x')
             self._cmp(f'Fig. 17 x max-amplitude drop dI 2 -> 22 um, C0 {c:g} um, 4500 rpm',
                       paper, _um(a[0] - a[-1]), 'um')
         res18 = {}
         for i in (4.0, 10.0, 16.0):
             res18[i] = self._sweep([_op(4500, c, i) for c in clear])
-            for d, style in (('x_r', '--'), ('y_r', '-')):
+            for d, style in (('x', '--'), ('y', '-')):
                 axes[1].plot(clear, res18[i].max_amplitude(d) * 1e6, style, marker='o', ms=3,
                              label=f'dI {i:g} um, {d[0]}')
         axes[1].set_xlabel('clearance fit C0 (um)')
         axes[1].set_title('Fig. 18 analogue: 4500 rpm')
         r4 = res18[4.0]
-        diff = (r4.max_amplitude('y_r') - r4.max_amplitude('x_r')) * 1e6
+        diff = (r4.max_amplitude('y') - r4.max_amplitude('x')) * 1e6
         self._cmp('Fig. 18 y - x max amplitude, C0 0 um, dI 4 um', 2.18, float(diff[0]), 'um')
         j10 = int(np.argmin(np.abs(clear - 10.0)))
         self._cmp('Fig. 18 y - x max amplitude, C0 10 um, dI 4 um', 6.161, float(diff[j10]),
@@ -278,7 +284,7 @@ class FigureSet:
         for u in (20.0, 30.0):
             mu = with_inputs(self.model, unbalance_gmm=u)
             res = self._sweep([_op(4500, c, 10.0) for c in clear], model=mu)
-            for d, style in (('x_r', '--'), ('y_r', '-')):
+            for d, style in (('x', '--'), ('y', '-')):
                 axes[2].plot(clear, res.max_amplitude(d) * 1e6, style, marker='o', ms=3,
                              label=f'{u:g} g mm, {d[0]}')
         axes[2].set_xlabel('clearance fit C0 (um)')
@@ -294,7 +300,8 @@ class FigureSet:
                      self.fig09_11):
             self.progress(step.__name__)
             step()
-        summary = {'files': self.files, 'paper_vs_model': self.compare,
+        summary = {'rotor_model': self.rotor.name, 'probe_station': self.rotor.station(None),
+                   'files': self.files, 'paper_vs_model': self.compare,
                    'fig09_route': getattr(self, 'route', None), 'quick': self.quick}
         path = self.out / 'summary.json'
         path.write_text(dumps(summary))        # strict JSON: NaN / inf as null

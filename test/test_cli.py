@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from spindle_sim.cli import main
+from spindle_sim.core.rotor import rotor_model
 
 COMMANDS = ('stiffness', 'simulate', 'spectrum', 'orbit', 'poincare', 'bifurcation', 'fitmap',
             'figures', 'mcap-recover', 'fit-design', 'analyze', 'compare')
@@ -73,7 +74,8 @@ def test_simulate_csv_and_summary(capsys, tmp_path):
     out = run_json(capsys, 'simulate', '--speed-rpm', '6000', '--duration-s', '0.05',
                    '--transient-s', '0.01', '--data', str(csv))
     rows = np.loadtxt(csv, delimiter=',', skiprows=1)
-    assert rows.shape == (5000, 7)
+    assert out['rotor_model'] == 'flexible' and out['probe_station'] == 'shaft_end'
+    assert rows.shape == (5000, 1 + rotor_model('flexible').n_dof)   # t, every position
     assert np.allclose(np.diff(rows[:, 0]), 1e-5)
     assert out['p2p_x_um'] == pytest.approx((rows[1000:, 1].max() - rows[1000:, 1].min()) * 1e6,
                                             rel=1e-6)
@@ -125,3 +127,34 @@ def test_low_speed_runs_at_the_default_step_and_bad_flags_are_named(capsys):
     assert main(['simulate', '--speed-rpm', '1500', '--duration-s', '0.05']) == 2
     err = capsys.readouterr().err
     assert 'duration_s=0.05' in err and 'at least 0.08 s' in err
+
+
+def test_analysis_commands_take_the_rotor_and_the_probe_station(capsys):
+    """spectrum, orbit, poincare, bifurcation and fitmap on the flexible rotor at a station
+    other than the default: the station is named in the output and changes the numbers."""
+    common = ('--rotor', 'flexible', '--speed-rpm', '8000')
+    end = run_json(capsys, 'orbit', *common, '--duration-s', '0.1', '--transient-s', '0.05')
+    front = run_json(capsys, 'orbit', *common, '--duration-s', '0.1', '--transient-s', '0.05',
+                     '--probe-station', 'front_bearing')
+    assert (end['rotor_model'], end['probe_station']) == ('flexible', 'shaft_end')
+    assert front['probe_station'] == 'front_bearing'
+    assert front['range_um'] > 0 and abs(front['range_um'] - end['range_um']) > 0.01
+    sp = run_json(capsys, 'spectrum', *common, '--duration-s', '0.1', '--transient-s', '0.05',
+                  '--probe-station', 'motor_rotor')
+    assert sp['probe_station'] == 'motor_rotor' and sp['harmonics_x_um']['1X'] > 0
+    pc = run_json(capsys, 'poincare', *common, '--revs', '80', '--transient-revs', '50',
+                  '--probe-station', 'rear_bearing')
+    assert pc['probe_station'] == 'rear_bearing' and len(pc['points_um']) == 30
+    b = run_json(capsys, 'bifurcation', '--rotor', 'flexible', '--speed-min-rpm', '6000',
+                 '--speed-max-rpm', '7000', '--speeds', '2', '--revs', '60',
+                 '--transient-revs', '30', '--no-progress', '--probe-station', 'front_bearing')
+    assert b['probe_station'] == 'front_bearing'
+    assert all(r['max_abs_y_um'] > 0 and 'max_abs_y_r_um' not in r for r in b['speeds'])
+    # the lumped model keeps its coordinate names in the rows, and refuses a station it lacks
+    f = run_json(capsys, 'fitmap', '--speed-rpm', '6000', '--clearance-um', '4',
+                 '--interference-um', '10', '--revs', '60', '--transient-revs', '30',
+                 '--no-progress')
+    row = f['cases'][0]
+    assert row['rotor_model'] == 'lumped' and row['max_abs_y_r_um'] == row['max_abs_y_um']
+    assert main(['orbit', '--rotor', 'lumped', '--probe-station', 'shaft_end']) == 2
+    assert 'probe_station' in capsys.readouterr().err

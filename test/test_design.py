@@ -322,3 +322,20 @@ def test_cli_end_to_end_json_csv_pngs_and_resume(tmp_path, capsys):
     assert args.func(args) == 0
     s = json.loads(capsys.readouterr().out)
     assert s['run']['computed'] == 0 and s['run']['reused'] == 12
+
+
+def test_fit_design_runs_on_the_flexible_rotor_at_a_chosen_station(model):
+    """The same batch function on the flexible rotor: amplitudes at the station asked for."""
+    import dataclasses
+    flex = dataclasses.replace(FAST, rotor='flexible')
+    end = runner.evaluate_batch(model, [(8000, 4, 10)], flex)[0]
+    motor = runner.evaluate_batch(
+        model, [(8000, 4, 10)], dataclasses.replace(flex, probe_station='motor_rotor'))[0]
+    lumped = runner.evaluate_batch(model, [(8000, 4, 10)], FAST)[0]
+    for row in (end, motor, lumped):
+        assert row['motion'] != 'diverged' and row['amp_1x_x_um'] > 0
+    # 8000 rpm, near the rotor-on-rings mode: the motor rotor whirls more than the shaft end
+    assert motor['amp_1x_x_um'] > 1.1 * end['amp_1x_x_um']
+    assert end['amp_1x_y_um'] != pytest.approx(lumped['amp_1x_y_um'], rel=0.2)
+    with pytest.raises(ValueError, match='probe_station'):
+        dataclasses.replace(flex, probe_station='nowhere')

@@ -132,7 +132,8 @@ def test_headless_steady_matches_the_core_and_memory_stays_bounded(model, tmp_pa
     values = H.values_for(model, speed_rpm=10000.0, clearance_um=4.0, interference_um=10.0)
     data = tmp_path / 'd.npz'
     s = H.steady(model, values, 1.0, 0.2, data=str(data))
-    ref = steady_run(model, validate_inputs(10000, 4, 10), 1.0, 0.2).summary
+    ref = steady_run(model, validate_inputs(10000, 4, 10), 1.0, 0.2,
+                     rotor=rotor_model(values['rotor_model'])).summary
     for k in ('p2p_x', 'p2p_y', 'max_abs_y', 'mean_x', 'range'):
         assert s[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-15), k
     for axis in 'xy':
@@ -140,8 +141,9 @@ def test_headless_steady_matches_the_core_and_memory_stays_bounded(model, tmp_pa
             assert s[f'harmonics_{axis}'][o] == pytest.approx(a, rel=1e-7, abs=1e-15)
     assert s['natural_frequencies'] == pytest.approx(ref['natural_frequencies'], rel=1e-9)
     cols = np.load(data)
-    assert sorted(cols) == sorted(['t_s', 'x_r_m', 'y_r_m', 'x_bL_m', 'y_bL_m', 'x_bR_m',
-                                   'y_bR_m'])
+    names = rotor_model(values['rotor_model']).dof_names
+    assert sorted(cols) == sorted(['t_s'] + [f'{n}_m' for n in names])
+    assert {'x_shaft_end_m', 'y_shaft_end_m', 'x_bL_m', 'y_bR_m'} <= set(cols)
     assert cols['t_s'].size == 100000 and cols['t_s'][0] == pytest.approx(1e-5)
     assert not list(tmp_path.glob('*.part'))
 

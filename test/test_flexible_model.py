@@ -137,3 +137,63 @@ def test_compiled_rhs_matches_the_linear_algebra(model, rotor):
     acc = np.linalg.solve(system.M, system.f_g + fm.bore_forces(system, z) - system.K @ z
                           - (system.C + w * system.G) @ v)
     assert dy[system.n:] == pytest.approx(acc, rel=1e-5, abs=1e-6 * np.max(np.abs(acc)))
+
+
+def _rigid_translating(model):
+    """(model, FlexibleRotor) where the flexible rotor can only translate as the lumped one does:
+    a shaft 100 x stiffer, symmetric about its centre, one disk there, both bearing pairs' rows at
+    the same two stations symmetric about the centre (so no support force makes a moment), the
+    unbalance and the probe at the centre. Gravity and unbalance then cannot tilt it."""
+    from dataclasses import replace
+
+    from spindle_sim.core.flexible.geometry import Geometry
+    stiff = replace(model, shaft_material=replace(model.shaft_material,
+                                                   E=100 * model.shaft_material.E))
+    zc = 0.15
+    geo = Geometry(
+        sections=((0.0, 0.3, 0.05, 0.026),), max_element_length=0.01,
+        bearings={'left': (zc - 0.02, zc + 0.02), 'right': (zc - 0.02, zc + 0.02)},
+        disks=(dict(name='rotor', z=zc, width=0.1, outer_d=0.074, inner_d=0.05,
+                    mass='rest'),),
+        total_rotor_mass=model.rotor_mass,
+        stations={'centre': zc, 'end': 0.0}, unbalance_planes=((zc, 1.0, 0.0),),
+        cutoff_hz=5000.0)
+    return stiff, fm.FlexibleRotor(geo, stiff)
+
+
+def test_rigid_translating_rotor_is_the_lumped_model(model):
+    """The lumped model as the special case of the flexible one: same rest, same natural
+    frequencies among the flexible model's, same nonlinear response at the centre."""
+    stiff, flex = _rigid_translating(model)
+    lumped = rotor_model('lumped')
+    op = _op(10000.0, c=4.0, i=10.0)
+    sf, sl = flex.build(stiff, op), lumped.build(stiff, op)
+    rf, rl = flex.equilibrium(sf), lumped.equilibrium(sl)
+    n = sf.n
+    # rest: rotor centre and both rings where the lumped model puts them
+    assert flex.probe(rf[None, :], 'centre')[0] == pytest.approx(rl[:2], rel=2e-3, abs=1e-10)
+    assert rf[n - 4:n] == pytest.approx(rl[2:6], rel=2e-3, abs=1e-10)
+    # every lumped natural frequency is one of the flexible model's (which adds tilt and bending)
+    fl = lumped.natural_frequencies(sl, rl)
+    ff = flex.natural_frequencies(sf, rf)
+    for f in fl:
+        assert np.min(np.abs(ff - f)) <= 5e-3 * f, (f, ff)
+    # the nonlinear response under unbalance, 30 ms from rest, at the rotor centre (a step the
+    # stiff shaft's static-correction coordinates, ~95 kHz, can take)
+    steps, dt = 15000, 2e-6
+    flex.check_step(sf, rf, dt)
+    of, ol = np.empty((steps, flex.n_state)), np.empty((steps, lumped.n_state))
+    yf, yl = rf.copy(), rl.copy()
+    assert flex.integrate(yf, dt, steps, 0.0, op.speed, 0.0, sf, of, 1)[0] == 0
+    assert lumped.integrate(yl, dt, steps, 0.0, op.speed, 0.0, sl, ol, 1)[0] == 0
+    pf, pl = flex.probe(of, 'centre'), lumped.probe(ol)
+    motion = np.ptp(pl, axis=0)
+    assert motion.min() > 1e-8                      # it does move (so this can fail)
+    assert np.max(np.abs(pf - pl), axis=0) == pytest.approx(0.0, abs=0.01 * motion.max())
+    # and a real spindle is not this special case: its shaft end moves differently
+    real = rotor_model('flexible')
+    s = real.build(model, op)
+    y = real.equilibrium(s)
+    o = np.empty((steps, real.n_state))
+    assert real.integrate(y, dt, steps, 0.0, op.speed, 0.0, s, o, 1)[0] == 0
+    assert np.max(np.abs(real.probe(o) - pl)) > 0.05 * motion.max()

@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from spindle_sim.cli import main
-from spindle_sim.core import dynamics as dy
 from spindle_sim.core.params import validate_inputs
+from spindle_sim.core.rotor import rotor_model
 from spindle_sim.interface import TOPICS
 
 from bags import read_bag
@@ -35,9 +35,15 @@ def test_headless_file_matches_the_model_and_the_node_layout(tmp_path, capsys, m
     assert list(ends) == bag.log_ns                 # logged when its last sample exists
     ns, x = bag.ns, bag.xy[0]
     assert ns[0] == 10000 and np.all(np.diff(ns) == 10000) and x.size == 120000
-    system = dy.build_system(model, validate_inputs(10000, 4, 10))
-    tr = dy.simulate(system, 1.2)
-    np.testing.assert_allclose(x, tr.position('x_r') - tr.y_eq[0], rtol=0, atol=1e-13)
+    rotor = rotor_model(out['rotor_model'])                 # the default: the flexible rotor
+    op = validate_inputs(10000, 4, 10)
+    system = rotor.build(model, op)
+    rest = rotor.equilibrium(system)
+    states = np.empty((120000, rotor.n_state))
+    y = rest.copy()
+    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1)[0] == 0
+    np.testing.assert_allclose(x, rotor.probe(states)[:, 0] - rotor.probe(rest[None])[0, 0],
+                               rtol=0, atol=1e-13)
     # mcap + mcap-ros2-support read it too, and the analysis finds the recorded speed
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory

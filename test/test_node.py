@@ -31,8 +31,8 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from spindle_sim.core import analysis
-from spindle_sim.core import dynamics as dyn
 from spindle_sim.core.params import load_model, validate_inputs
+from spindle_sim.core.rotor import rotor_model
 from spindle_sim.engine import messages as M
 from spindle_sim.engine import settings as S
 from spindle_sim.ros import messages as msgs
@@ -234,19 +234,25 @@ def test_spectrum_1x_matches_core_offline(ctx, model, tmp_path):
         stop(node, lis, ex)
     ns, xy, other = recorded(path)
     op = validate_inputs(6000.0, 4.0, 2.0)
-    traj = dyn.simulate(dyn.build_system(model, op), duration=1.5, dt=1e-5)
+    rotor = rotor_model(S.defaults()['rotor_model'])           # the node's default model
+    system = rotor.build(model, op)
+    states = np.empty((150000, rotor.n_state))
+    y = rotor.equilibrium(system)
+    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1)[0] == 0
+    probe = rotor.probe(states)
     idx = ns // NS - 1
-    keep = idx < traj.states.shape[0]
-    err = np.max(np.abs(xy[:, keep].T + ref - traj.states[idx[keep], :2]))
+    keep = idx < len(probe)
+    err = np.max(np.abs(xy[:, keep].T + ref - probe[idx[keep]]))
     assert err < 1e-11
-    tail = traj.states[-50000:]
+    tail = probe[-50000:]
     fits = [analysis.harmonic_fit(tail[:, j], FS, 100.0, [1.0])[1.0][0] for j in (0, 1)]
     t, sp = [x for x in other['/vibrometer/spectrum'] if x[0] <= 1.5e9][-1]
     f, amp = msgs.spectrum_from_msg(sp)
     assert f[1] == pytest.approx(FS / size)
+    near = np.flatnonzero(np.abs(f - 100.0) <= 2 * f[1])       # 1X = 6000 rpm / 60
     for axis in (0, 1):
-        k = int(np.argmax(amp[axis]))
-        assert abs(f[k] - 100.0) <= f[1]                     # 1X = 6000 rpm / 60
+        k = near[int(np.argmax(amp[axis, near]))]
+        assert amp[axis, k] > 3 * np.median(amp[axis])           # a peak, not the floor
         assert amp[axis, k] == pytest.approx(fits[axis] * 1e6, rel=5e-3)
 
 
@@ -295,7 +301,7 @@ def test_parameters_apply_while_running_and_rejections_name_the_range(ctx):
         spin_until(ex, lambda: 'above the limit' in lis.diags[-1]['message'], 10.0,
                    'an amplitude WARN')
         assert lis.diags[-1]['level'] >= 1
-        node.engine.perturb(np.full(12, np.nan))
+        node.engine.perturb(np.full(node.engine.rotor.n_state, np.nan))
         spin_until(ex, lambda: lis.diags[-1]['level'] == 2, 10.0, 'a divergence ERROR')
         assert 'diverged' in lis.diags[-1]['message']
         k = len(lis.diags)

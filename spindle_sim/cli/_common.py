@@ -39,6 +39,26 @@ def op_args(p, multi=False, speed=True):
                    help='axial preload (default from config: 450 N)')
 
 
+def rotor_args(p, default: str) -> None:
+    """--rotor and --probe-station (``default``: the command's rotor model)."""
+    other = {'flexible': 'lumped', 'lumped': 'flexible'}[default]
+    what = {'flexible': 'the flexible FE rotor with tilt, probe at the shaft end',
+            'lumped': "the paper's lumped 6-DOF rotor, probe at the rotor centre"}
+    p.add_argument('--rotor', choices=('lumped', 'flexible'), default=default,
+                   help=f'rotor model: {what[default]} (default), or {other}: {what[other]}')
+    p.add_argument('--probe-station', metavar='STATION', default=None,
+                   help="where the vibrometer looks (default: the model's own; lumped: "
+                        'rotor_centre; flexible: shaft_end, front_bearing, motor_rotor, '
+                        'rear_bearing)')
+
+
+def rotor_from(args):
+    """(RotorModel, station) of --rotor / --probe-station, ValueError naming the allowed."""
+    from ..core.rotor import rotor_model
+    rotor = rotor_model(args.rotor)
+    return rotor, rotor.station(args.probe_station)
+
+
 def run_args(p, duration=1.0, transient=0.2):
     p.add_argument('--duration-s', type=float, default=duration, metavar='S',
                    help=f'simulated time, up to 3600 s (default {duration:g})')

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from ..core import DEFAULT_ROTOR
 from ._common import (check_threads, finish, model_args, model_from, op_args, out_args,
-                      progress, run_args, sweep_args, um, write_data)
+                      progress, rotor_args, rotor_from, run_args, sweep_args, um, write_data)
 
 
 def add_parsers(sub) -> None:
@@ -18,6 +19,7 @@ def add_parsers(sub) -> None:
         op_args(p)
         run_args(p)
         out_args(p)
+        rotor_args(p, DEFAULT_ROTOR)
         if name == 'simulate':
             p.add_argument('--out', metavar='MCAP', default=None,
                            help="record the node's topics to this MCAP (rosbag2 format) "
@@ -25,13 +27,6 @@ def add_parsers(sub) -> None:
                                 '--transient-s, --data or --output)')
             p.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default=None,
                            help='chunk compression of the --out recording (default none)')
-            p.add_argument('--rotor', choices=('lumped', 'flexible'), default='lumped',
-                           help="rotor model: the paper's lumped 6-DOF rotor (default) or the "
-                                'flexible FE rotor with tilt')
-            p.add_argument('--probe-station', metavar='STATION', default=None,
-                           help="where the vibrometer looks (default: the model's own; lumped: "
-                                'rotor_centre; flexible: shaft_end, front_bearing, motor_rotor, '
-                                'rear_bearing)')
             p.add_argument('--params-file', metavar='YAML', default=None,
                            help="the node's parameters (a ros__parameters file such as "
                                 'config/spindle_sim.yaml: vibrometer, seed, spectrum, ...); '
@@ -54,6 +49,7 @@ def add_parsers(sub) -> None:
     op_args(p)
     sweep_args(p, parallel=False)
     out_args(p)
+    rotor_args(p, 'lumped')
     p.set_defaults(func=cmd_poincare)
     p = sub.add_parser('bifurcation', help='bifurcation diagram against speed (Figs. 9, 11)',
                        description='Poincare points after the transient for each speed, '
@@ -69,6 +65,7 @@ def add_parsers(sub) -> None:
                    help='number of speeds, evenly spaced from min to max (400)')
     sweep_args(p)
     out_args(p)
+    rotor_args(p, 'lumped')
     p.set_defaults(func=cmd_bifurcation)
     p = sub.add_parser('fitmap', help='maximum amplitude against clearance and interference '
                                       '(Figs. 17-19)',
@@ -78,6 +75,7 @@ def add_parsers(sub) -> None:
     op_args(p, multi=True)
     sweep_args(p)
     out_args(p)
+    rotor_args(p, 'lumped')
     p.set_defaults(func=cmd_fitmap)
 
 
@@ -87,8 +85,10 @@ def _steady(args):
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
+    rotor, station = rotor_from(args)
     return model, op, steady_run(model, op, duration=args.duration_s, transient=transient,
-                                 dt=args.step_s, start=args.start)
+                                 dt=args.step_s, start=args.start, rotor=rotor,
+                                 station=station)
 
 
 def _summary_json(op, run):
@@ -96,7 +96,8 @@ def _summary_json(op, run):
     out = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
            'interference_um': um(op.interference),
            'rotation_frequency_hz': s['rotation_frequency'],
-           'start': None, 'duration_s': None, 'transient_s': run.transient}
+           'start': None, 'duration_s': None, 'transient_s': run.transient,
+           'rotor_model': run.rotor_model, 'probe_station': run.probe_station}
     out.update(_summary_fields(s))
     return out
 
@@ -238,8 +239,9 @@ def cmd_spectrum(args) -> int:
                                                            'Hz')
     model, op, run = _steady(args)
     fs = run.trajectory.sample_rate
-    f, ax_ = amplitude_spectrum(run.signal('x_r'), fs, args.window)
-    _, ay = amplitude_spectrum(run.signal('y_r'), fs, args.window)
+    f, ax_ = amplitude_spectrum(run.signal('x'), fs, args.window)
+    _, ay = amplitude_spectrum(run.signal('y'), fs, args.window)
+    st = run.probe_station
     out = _summary_json(op, run)
     out.update(start=args.start, duration_s=args.duration_s, window=args.window,
                resolution_hz=float(f[1]))
@@ -249,8 +251,9 @@ def cmd_spectrum(args) -> int:
     if args.data:
         out['data'] = write_data(args.data, {'f_hz': f, 'amp_x_m': ax_, 'amp_y_m': ay})
     if args.output:
-        fig = plots.plot_spectrum(f, {'x_r': ax_, 'y_r': ay}, f_rot=op.speed / (2 * np.pi),
-                                  fmax=fmax, title=f'{op.speed_rpm:g} rpm spectrum')
+        fig = plots.plot_spectrum(f, {f'x at {st}': ax_, f'y at {st}': ay},
+                                  f_rot=op.speed / (2 * np.pi), fmax=fmax,
+                                  title=f'{op.speed_rpm:g} rpm spectrum, {run.rotor_model} rotor')
         out['output'] = plots.save(fig, args.output)
     hx, hy = out['harmonics_x_um'], out['harmonics_y_um']
     return finish(args, out, [
@@ -266,11 +269,11 @@ def cmd_orbit(args) -> int:
     out = _summary_json(op, run)
     out.update(start=args.start, duration_s=args.duration_s)
     if args.data:
-        out['data'] = write_data(args.data, {'x_r_m': run.signal('x_r'),
-                                              'y_r_m': run.signal('y_r')})
+        out['data'] = write_data(args.data, {'x_m': run.signal('x'), 'y_m': run.signal('y')})
     if args.output:
-        fig = plots.plot_orbits({'rotor': (run.signal('x_r'), run.signal('y_r'))},
-                                title=f'axis orbit, {op.speed_rpm:g} rpm')
+        fig = plots.plot_orbits({run.probe_station: (run.signal('x'), run.signal('y'))},
+                                title=f'axis orbit, {op.speed_rpm:g} rpm, {run.rotor_model} '
+                                      f'rotor')
         out['output'] = plots.save(fig, args.output)
     return finish(args, out, [
         f'orbit range {out["range_um"]:.3f} um (p-p x {out["p2p_x_um"]:.3f}, '
@@ -280,21 +283,24 @@ def cmd_orbit(args) -> int:
 
 
 def _sweep_json(result, extra=None):
+    """One row per case; max_abs / p2p at the probe (x, y), and for the lumped model also under
+    their coordinate names (x_r, y_r) as before."""
     import numpy as np
-
-    from ..core.dynamics import DOF_NAMES
     rows = []
+    names = result.dof_names[result.probe_index:result.probe_index + 2]
     for i, op in enumerate(result.ops):
         m = result.motions[i]
         row = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
                'interference_um': um(op.interference),
                'status': int(result.status[i]),
                'motion': m.kind if m else 'diverged', 'unsure': bool(m.unsure) if m else True,
-               'period': m.period if m else None}
-        for d in ('x_r', 'y_r'):
-            j = DOF_NAMES.index(d)
-            row[f'max_abs_{d}_um'] = um(np.max(np.abs(result.extrema[i, :, j])))
-            row[f'p2p_{d}_um'] = um(result.extrema[i, 1, j] - result.extrema[i, 0, j])
+               'period': m.period if m else None, 'rotor_model': result.rotor_model,
+               'probe_station': result.probe_station}
+        for axis, d in zip('xy', names):
+            j = result.probe_index + (axis == 'y')
+            for key in {axis, d} if d in ('x_r', 'y_r') else {axis}:
+                row[f'max_abs_{key}_um'] = um(np.max(np.abs(result.extrema[i, :, j])))
+                row[f'p2p_{key}_um'] = um(result.extrema[i, 1, j] - result.extrema[i, 0, j])
         if extra:
             row.update(extra(i))
         rows.append(row)
@@ -310,12 +316,14 @@ def _run_sweep(args, model, ops, desc):
     from ..core.analysis import sweep
     _check_step(args)
     check_threads(args)
+    rotor, station = rotor_from(args)
     bar, update = progress(len(ops), not args.no_progress and len(ops) > 1
                             and sys.stderr.isatty() and not args.json, desc)
     try:
         return sweep(model, ops, n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
                      dt=args.step_s, threads=args.threads,
-                     chunk=max(1, len(ops) // 20) if bar else 0, progress=update)
+                     chunk=max(1, len(ops) // 20) if bar else 0, progress=update,
+                     rotor=rotor, station=station)
     finally:
         if bar:
             bar.close()
@@ -330,24 +338,28 @@ def cmd_poincare(args) -> int:
     _check_step(args)
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
+    rotor, station = rotor_from(args)
     res = sweep(model, [op], n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
-                dt=args.step_s, threads=1)
+                dt=args.step_s, threads=1, rotor=rotor, station=station)
     pts = res.sections[0]
+    jx, nd = res.probe_index, rotor.n_dof
     row = _sweep_json(res)[0]
-    row['points_um'] = [[um(a), um(b)] for a, b in pts[:, :2]]
+    row['points_um'] = [[um(a), um(b)] for a, b in pts[:, jx:jx + 2]]
     row['points_shown'] = len(pts)
     if args.data:
-        row['data'] = write_data(args.data, {'x_r_m': pts[:, 0], 'y_r_m': pts[:, 1],
-                                              'vx_r_m_s': pts[:, 6], 'vy_r_m_s': pts[:, 7]})
+        row['data'] = write_data(args.data, {'x_m': pts[:, jx], 'y_m': pts[:, jx + 1],
+                                              'vx_m_s': pts[:, nd + jx],
+                                              'vy_m_s': pts[:, nd + jx + 1]})
     if args.output:
         from ..core.analysis import steady_run
         period = 2 * np.pi / op.speed
         run = steady_run(model, op, duration=min(0.5, 40 * period) + 20 * period,
-                         transient=min(0.5, 40 * period), dt=args.step_s, start=args.start)
-        tr = run.trajectory
-        i0 = run.steady
-        fig = plots.plot_phase_poincare(tr.states[i0, 0], tr.states[i0, 6], pts[:, 0],
-                                        pts[:, 6], title=f'{op.speed_rpm:g} rpm: {row["motion"]}')
+                         transient=min(0.5, 40 * period), dt=args.step_s, start=args.start,
+                         rotor=rotor, station=station)
+        st = run.trajectory.states[run.steady]
+        fig = plots.plot_phase_poincare(st[:, jx], st[:, nd + jx], pts[:, jx], pts[:, nd + jx],
+                                        title=f'{op.speed_rpm:g} rpm at {station}: '
+                                              f'{row["motion"]}')
         row['output'] = plots.save(fig, args.output)
     return finish(args, row, [f'{op.speed_rpm:g} rpm: {row["motion"]}'
                                + (' (unsure)' if row['unsure'] else '')]
@@ -374,24 +386,26 @@ def cmd_bifurcation(args) -> int:
     rows = _sweep_json(res)
     out = {'clearance_um': args.clearance_um, 'interference_um': args.interference_um,
            'start': args.start, 'sweep': 'independent starts per speed', 'revs': args.revs,
-           'transient_revs': args.transient_revs, 'speeds': rows}
+           'transient_revs': args.transient_revs, 'rotor_model': res.rotor_model,
+           'probe_station': res.probe_station, 'speeds': rows}
+    jx = res.probe_index
     if args.data:
         out['data'] = write_data(args.data, {
             'speed_rpm': np.repeat(speeds, res.sections.shape[1]),
-            'x_r_m': res.sections[:, :, 0].ravel(), 'y_r_m': res.sections[:, :, 1].ravel()})
+            'x_m': res.sections[:, :, jx].ravel(), 'y_m': res.sections[:, :, jx + 1].ravel()})
     if args.output:
         import matplotlib.pyplot as plt
         fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained', sharex=True)
-        plots.plot_bifurcation(speeds, res.sections[:, :, 1], ax=axes[0],
+        plots.plot_bifurcation(speeds, res.sections[:, :, jx + 1], ax=axes[0],
                                title=f'C0 {args.clearance_um:g} um, dI {args.interference_um:g} '
-                                     f'um, start {args.start}')
-        plots.plot_curves(speeds, {'x_r': res.max_amplitude('x_r') * 1e6,
-                                   'y_r': res.max_amplitude('y_r') * 1e6},
+                                     f'um, start {args.start}, y at {res.probe_station}')
+        plots.plot_curves(speeds, {'x': res.max_amplitude('x') * 1e6,
+                                   'y': res.max_amplitude('y') * 1e6},
                           xlabel='speed (rpm)', ylabel='max |displacement| (um)', ax=axes[1],
                           marker=None)
         out['output'] = plots.save(fig, args.output)
     lines = [f'{r["speed_rpm"]:8.1f} rpm  {r["motion"]:24s}{" (unsure)" if r["unsure"] else ""}'
-             f'  max|y| {r["max_abs_y_r_um"]:.3f} um' for r in rows]
+             f'  max|y| {r["max_abs_y_um"]:.3f} um' for r in rows]
     return finish(args, out, lines + [f'wrote {out[k]}' for k in ('data', 'output')
                                        if k in out])
 
@@ -419,8 +433,8 @@ def cmd_fitmap(args) -> int:
            'cases': rows}
     if args.data:
         out['data'] = write_data(args.data, {k: np.array([r[k] for r in rows]) for k in (
-            'speed_rpm', 'clearance_um', 'interference_um', 'unbalance_gmm', 'max_abs_x_r_um',
-            'max_abs_y_r_um', 'p2p_x_r_um', 'p2p_y_r_um')})
+            'speed_rpm', 'clearance_um', 'interference_um', 'unbalance_gmm', 'max_abs_x_um',
+            'max_abs_y_um', 'p2p_x_um', 'p2p_y_um')})
     if args.output:
         import matplotlib.pyplot as plt
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout='constrained')
@@ -434,12 +448,12 @@ def cmd_fitmap(args) -> int:
             by_i.setdefault((r['interference_um'], tag), []).append(r)
         for (c, tag), rs in sorted(by_c.items()):
             xs = [r['interference_um'] for r in rs]
-            for d, style in (('x_r', '--'), ('y_r', '-')):
+            for d, style in (('x', '--'), ('y', '-')):
                 axes[0].plot(xs, [r[f'max_abs_{d}_um'] for r in rs], style, marker='o', ms=3,
                              label=f'C0 {c:g} um {d} {tag}')
         for (i, tag), rs in sorted(by_i.items()):
             xs = [r['clearance_um'] for r in rs]
-            for d, style in (('x_r', '--'), ('y_r', '-')):
+            for d, style in (('x', '--'), ('y', '-')):
                 axes[1].plot(xs, [r[f'max_abs_{d}_um'] for r in rs], style, marker='o', ms=3,
                              label=f'dI {i:g} um {d} {tag}')
         for ax, xl in ((axes[0], 'interference fit (um)'), (axes[1], 'clearance fit C0 (um)')):
@@ -451,7 +465,7 @@ def cmd_fitmap(args) -> int:
         out['output'] = plots.save(fig, args.output)
     lines = [f'{r["speed_rpm"]:8.1f} rpm C0 {r["clearance_um"]:5.2f} '
              f'dI {r["interference_um"]:5.2f} U {r["unbalance_gmm"]:g}: '
-             f'max|x| {r["max_abs_x_r_um"]:.3f} '
-             f'max|y| {r["max_abs_y_r_um"]:.3f} um  {r["motion"]}' for r in rows]
+             f'max|x| {r["max_abs_x_um"]:.3f} '
+             f'max|y| {r["max_abs_y_um"]:.3f} um  {r["motion"]}' for r in rows]
     return finish(args, out, lines + [f'wrote {out[k]}' for k in ('data', 'output')
                                        if k in out])

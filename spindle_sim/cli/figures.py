@@ -15,6 +15,9 @@ def add_parsers(sub) -> None:
     model_args(p)
     p.add_argument('outdir', help='folder for the PNGs and summary.json')
     p.add_argument('--quick', action='store_true', help='coarser sweeps (a minute, not ten)')
+    p.add_argument('--rotor', choices=('lumped', 'flexible'), default='lumped',
+                   help="rotor model (default lumped: the paper's own model, whose figures "
+                        'these are; flexible: the same analyses at the shaft end)')
     threads_arg(p)
     p.set_defaults(func=cmd_figures)
 
@@ -26,7 +29,7 @@ def cmd_figures(args) -> int:
     model = load_model(args.config)
     log = (lambda msg: None) if args.json else (lambda msg: print(msg, file=sys.stderr))
     summary = FigureSet(model, args.outdir, quick=args.quick, progress=log,
-                        threads=args.threads).run()
+                        threads=args.threads, rotor=args.rotor).run()
     if args.json:
         return finish(args, summary, [])
     else:

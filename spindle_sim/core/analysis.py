@@ -252,40 +252,55 @@ def _rotor(rotor):
     return rotor if rotor is not None else rotor_model('lumped')
 
 
+def _probe_column(dof_names: tuple, probe_index: int, dof: str) -> int:
+    """Column of ``dof``: 'x' / 'y' are the probe's, any other a coordinate's name."""
+    if dof in ('x', 'y'):
+        return probe_index + (dof == 'y')
+    if dof not in dof_names:
+        raise ValueError(f'dof={dof!r}: allowed x, y (the probe) or {", ".join(dof_names)}')
+    return dof_names.index(dof)
+
+
 @dataclass(frozen=True)
 class SweepResult:
     """Per case: Poincare points, extrema and motion class, after the transient (SI)."""
 
     ops: tuple                # OperatingPoint per case
-    sections: np.ndarray      # (S, K, 12)
-    extrema: np.ndarray       # (S, 2, 6) min / max of each position
+    sections: np.ndarray      # (S, K, n_state)
+    extrema: np.ndarray       # (S, 2, n_dof) min / max of each position
     motions: tuple            # Motion per case (None where the run failed)
     status: np.ndarray        # (S,) 0 ok, else dynamics.STATUS_*
     start: str
     n_rev: int
     n_skip: int
     dof_names: tuple = dyn.DOF_NAMES
+    rotor_model: str = 'lumped'
+    probe_station: str = 'rotor_centre'
+    probe_index: int = 0      # coordinate of the probe's x (its y is the next)
 
-    def max_amplitude(self, dof: str = 'y_r') -> np.ndarray:
-        """Largest |displacement| from the bore centre per case (the paper's Figs. 17-19)."""
-        j = self.dof_names.index(dof)
+    def max_amplitude(self, dof: str = 'y') -> np.ndarray:
+        """Largest |displacement| from the bore centre per case (the paper's Figs. 17-19);
+        ``dof`` 'x' / 'y' at the probe, or a coordinate's name."""
+        j = _probe_column(self.dof_names, self.probe_index, dof)
         return np.max(np.abs(self.extrema[:, :, j]), axis=1)
 
-    def peak_to_peak(self, dof: str = 'y_r') -> np.ndarray:
-        j = self.dof_names.index(dof)
+    def peak_to_peak(self, dof: str = 'y') -> np.ndarray:
+        j = _probe_column(self.dof_names, self.probe_index, dof)
         return self.extrema[:, 1, j] - self.extrema[:, 0, j]
 
 
 def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
           start: str = 'equilibrium', dt: float = 1e-5, threads=None, chunk: int = 0,
-          progress=None, rotor=None) -> SweepResult:
+          progress=None, rotor=None, station=None) -> SweepResult:
     """Run every operating point to ``n_rev`` revolutions in parallel; classify each.
 
     ``chunk`` > 0 runs in batches of that many cases and calls ``progress(n_done)`` after each
     (for progress bars); 0 runs all at once. ``rotor``: a :class:`~.rotor.RotorModel`
-    (default: the lumped model).
+    (default: the lumped model); ``station``: where the motion is classified (default: the
+    model's probe station).
     """
     rotor = _rotor(rotor)
+    station = rotor.station(station)
     ops = tuple(ops)
     if not ops:
         raise ValueError('sweep needs at least one operating point')
@@ -313,12 +328,12 @@ def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
         if status[i] != dyn.STATUS_OK:
             motions.append(None)
             continue
-        pos = rotor.probe(sections[i])
-        size = rotor.orbit_size(extrema[i])
-        motions.append(classify(np.column_stack([pos, rotor.probe_velocity(sections[i]) /
-                                                 ops[i].speed]), size))
+        pos = rotor.probe(sections[i], station)
+        size = rotor.orbit_size(extrema[i], station)
+        motions.append(classify(np.column_stack([pos, rotor.probe_velocity(
+            sections[i], station) / ops[i].speed]), size))
     return SweepResult(ops, sections, extrema, tuple(motions), status, start, n_rev, n_skip,
-                       rotor.dof_names)
+                       rotor.dof_names, rotor.name, station, rotor.probe_index(station))
 
 
 def bifurcation(model: SpindleModel, op: OperatingPoint, speeds_rpm, **kw) -> SweepResult:
@@ -328,9 +343,11 @@ def bifurcation(model: SpindleModel, op: OperatingPoint, speeds_rpm, **kw) -> Sw
 
 
 def poincare(model: SpindleModel, op: OperatingPoint, n_rev: int = 300, n_skip: int = 200,
-             start: str = 'equilibrium', dt: float = 1e-5) -> SweepResult:
+             start: str = 'equilibrium', dt: float = 1e-5, rotor=None,
+             station=None) -> SweepResult:
     """One operating point's Poincare section (paper Fig. 10)."""
-    return sweep(model, [op], n_rev=n_rev, n_skip=n_skip, start=start, dt=dt, threads=1)
+    return sweep(model, [op], n_rev=n_rev, n_skip=n_skip, start=start, dt=dt, threads=1,
+                 rotor=rotor, station=station)
 
 
 # --- one operating point, steady state --------------------------------------------------------
@@ -342,37 +359,61 @@ class SteadyRun:
     trajectory: dyn.Trajectory
     transient: float                  # s discarded before the analysis
     summary: dict                     # orbit, harmonics, natural frequencies (SI)
+    rotor_model: str = 'lumped'
+    probe_station: str = 'rotor_centre'
+    probe_index: int = 0              # coordinate of the probe's x (its y is the next)
 
     @property
     def steady(self) -> slice:
         return slice(int(round(self.transient * self.trajectory.sample_rate)), None)
 
-    def signal(self, dof: str = 'y_r') -> np.ndarray:
-        return self.trajectory.position(dof)[self.steady]
+    def signal(self, dof: str = 'y') -> np.ndarray:
+        """After the transient: 'x' / 'y' at the probe, or a coordinate by its name."""
+        j = _probe_column(self.trajectory.dof_names, self.probe_index, dof)
+        return self.trajectory.states[self.steady, j]
 
 
 def steady_run(model: SpindleModel, op: OperatingPoint, duration: float = 1.0,
                transient: float = 0.2, dt: float = 1e-5, start: str = 'equilibrium',
-               orders=(0.5, 1.0, 2.0, 3.0)) -> SteadyRun:
-    """Simulate ``duration`` s, analyse what follows the first ``transient`` s."""
+               orders=(0.5, 1.0, 2.0, 3.0), rotor=None, station=None) -> SteadyRun:
+    """Simulate ``duration`` s on ``rotor`` (default: the lumped model), analyse what follows
+    the first ``transient`` s at ``station`` (default: the model's probe station)."""
     if not 0 <= transient < duration:
         raise ValueError(f'transient_s={transient!r} must be in 0 to duration_s={duration!r}')
     if op.speed <= 0:
         raise ValueError('speed_rpm must be > 0 to analyse a rotating spindle')
-    system = dyn.build_system(model, op)
-    tr = dyn.simulate(system, duration, dt=dt, start=start)
-    i0 = int(round(transient / (dt * tr.stride)))
-    x, y = tr.position('x_r')[i0:], tr.position('y_r')[i0:]
+    if not dt > 0:
+        raise ValueError(f'step_s={dt!r} must be positive')
+    rotor = _rotor(rotor)
+    station = rotor.station(station)
+    system = rotor.build(model, op)
+    rest = rotor.equilibrium(system)
+    rotor.check_step(system, rest, dt)
+    y = rotor.start_state(system, start, rest)
+    nsteps = int(round(duration / dt))
+    states = np.empty((nsteps, rotor.n_state))
+    status, done = rotor.integrate(y, dt, nsteps, 0.0, op.speed, 0.0, system, states, 1)
+    if status != dyn.STATUS_OK:
+        raise rotor.diverged(status, done * dt, y)
+    nd = rotor.n_dof
+    tr = dyn.Trajectory(t=(np.arange(nsteps) + 1) * dt, states=states, speed=op.speed, dt=dt,
+                        stride=1, phase0=0.0, y_eq=np.array(rest[:nd]),
+                        dof_names=tuple(rotor.dof_names))
+    run = SteadyRun(op, tr, transient, {}, rotor.name, station, rotor.probe_index(station))
+    x, y = run.signal('x'), run.signal('y')
     f_rot = op.speed / (2 * math.pi)
-    summary = orbit_summary(x, y)
+    summary = run.summary
+    summary.update(orbit_summary(x, y))
     fs = tr.sample_rate
     summary['harmonics_x'] = harmonics(x, fs, f_rot, orders)
     summary['harmonics_y'] = harmonics(y, fs, f_rot, orders)
     summary['rotation_frequency'] = f_rot
     summary['natural_frequencies'] = [float(v) for v in
-                                      dyn.natural_frequencies(system, tr.y_eq)]
+                                      rotor.natural_frequencies(system, rest)]
     summary['equilibrium'] = [float(v) for v in tr.y_eq]
+    summary['dof_names'] = tuple(rotor.dof_names)
+    summary['probe_station'] = station
     summary['support'] = [{'side': s.side, 'bearing': s.bearing, 'K_r': s.K_r, 'K_b': s.K_b,
                            'C_r': s.C_r, 'C_b': s.C_b, 'clearance': s.clearance}
                           for s in system.supports]
-    return SteadyRun(op, tr, transient, summary)
+    return run

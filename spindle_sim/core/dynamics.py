@@ -577,14 +577,15 @@ class Trajectory:
     stride: int               # integration steps per output sample
     phase0: float             # unbalance angle at t = 0, rad
     y_eq: np.ndarray          # static equilibrium positions (6,)
+    dof_names: tuple = ('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR')   # of the positions
 
     @property
     def sample_rate(self) -> float:
         return 1.0 / (self.dt * self.stride)
 
     def position(self, name: str) -> np.ndarray:
-        """'x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR' (m)."""
-        return self.states[:, DOF_NAMES.index(name)]
+        """A position by name, m: 'x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR' (lumped)."""
+        return self.states[:, self.dof_names.index(name)]
 
 
 DOF_NAMES = ('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR')

@@ -106,9 +106,6 @@ class LumpedRotor(RotorModel):
         self.station(station)
         return states[:, :2]
 
-    def orbit_size(self, extrema: np.ndarray) -> float:
-        return float(np.max(extrema[1, :2] - extrema[0, :2]))
-
     def with_unbalance(self, system, unbalance: float) -> dyn.RotorSystem:
         p = system.params.copy()
         p[dyn.I_UNBALANCE] = unbalance

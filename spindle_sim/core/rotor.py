@@ -35,6 +35,8 @@ import abc
 
 import numpy as np
 
+from . import DEFAULT_ROTOR  # noqa: F401  (re-exported)
+
 STATUS_OK = 0
 
 
@@ -130,14 +132,20 @@ class RotorModel(abc.ABC):
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         """(N, 2) displacement (x, y), m, at ``station`` for states (N, n_state)."""
 
+    def probe_index(self, station: str | None = None) -> int:
+        """Coordinate of ``station``'s x (its y is the next): both models keep every station's
+        (x, y) as coordinates 2k, 2k + 1, k its place in :attr:`stations`."""
+        return 2 * self.stations.index(self.station(station))
+
     def integrator_cached(self) -> bool | None:
         """Whether the compiled integrator is in numba's cache (None: cannot tell): a first
         start compiles it, ~10-40 s."""
         return None
 
-    @abc.abstractmethod
-    def orbit_size(self, extrema: np.ndarray) -> float:
+    def orbit_size(self, extrema: np.ndarray, station: str | None = None) -> float:
         """The orbit's extent at the probe (m) from a case's position extrema (2, n_dof)."""
+        i = self.probe_index(station)
+        return float(np.max(extrema[1, i:i + 2] - extrema[0, i:i + 2]))
 
     def probe_velocity(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         """(N, 2) velocity, m/s, at ``station`` (the probe map is linear in the positions)."""
@@ -191,4 +199,4 @@ def rotor_models() -> tuple:
     return tuple(sorted(_MODULES))
 
 
-__all__ = ['RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK']
+__all__ = ['DEFAULT_ROTOR', 'RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK']

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..cli._common import rotor_args
 from . import grid as gr
 
 # recommend.METRICS and runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser
@@ -86,6 +87,7 @@ def add_parser(subparsers):
     w.add_argument('--min-clearance-um', type=float, default=0.0, metavar='UM',
                    help='lowest clearance a window may start at (0)')
     w.add_argument('--bands', type=int, default=4, help='speed bands of the heat maps (4)')
+    rotor_args(p, 'lumped')
     p.set_defaults(func=cmd_fit_design)
     return p
 
@@ -93,7 +95,8 @@ def add_parser(subparsers):
 def _settings(args):
     from .runner import Settings
     return Settings(n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
-                    dt=float(args.step_s), tail_revs=args.tail_revs)
+                    dt=float(args.step_s), tail_revs=args.tail_revs, rotor=args.rotor,
+                    probe_station=args.probe_station or '')
 
 
 def _progress(total, initial, enabled):

@@ -42,6 +42,7 @@ import numpy as np
 from ..core import analysis as an
 from ..core import dynamics as dyn
 from ..core.params import validate_inputs
+from ..core.rotor import rotor_model
 from .grid import point_key
 
 # rough cost model for batching (this machine: ~5 M RK4 steps/s per core)
@@ -65,6 +66,8 @@ class Settings:
     dt: float = 1e-5              # RK4 step, s
     tail_revs: int = 8            # revolutions recorded after the section for the 1X fit
     samples_per_rev: int = 100    # at least this many samples per revolution in the tail
+    rotor: str = 'lumped'         # rotor model ('lumped', the paper's, or 'flexible')
+    probe_station: str = ''       # where the amplitudes are read ('' = the model's probe)
 
     def __post_init__(self):
         if not (isinstance(self.n_rev, int) and isinstance(self.n_skip, int)):
@@ -85,6 +88,7 @@ class Settings:
             raise ValueError(f'--start={self.start!r}: allowed {", ".join(dyn.START_MODES)}')
         if not (isinstance(self.dt, float) and 0 < self.dt <= 1e-4):
             raise ValueError(f'--step-s={self.dt!r}: allowed above 0 to 1e-4 s')
+        rotor_model(self.rotor).station(self.probe_station or None)   # names the allowed
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -101,11 +105,14 @@ def evaluate_batch(model, points, settings: Settings, threads=None) -> list:
         n, c, i = point_key(p)
         cells.setdefault((n, i), []).append(c)
     rows = []
+    rotor = rotor_model(settings.rotor)
+    station = settings.probe_station or None
     for (n, i), cs in cells.items():
         ops = [validate_inputs(n, c, i) for c in cs]
         res = an.sweep(model, ops, n_rev=settings.n_rev, n_skip=settings.n_skip,
-                       start=settings.start, dt=settings.dt, threads=threads)
-        amp_1x, tails = one_x(model, ops, res, settings, threads)
+                       start=settings.start, dt=settings.dt, threads=threads, rotor=rotor,
+                       station=station)
+        amp_1x, tails = one_x(model, ops, res, settings, threads, rotor)
         for k, c in enumerate(cs):
             rows.append(_row(n, c, i, res, k, amp_1x[k], tails[k]))
     return rows
@@ -114,7 +121,8 @@ def evaluate_batch(model, points, settings: Settings, threads=None) -> list:
 def _row(n, c, i, res, k, amp_1x, tail):
     m = res.motions[k]
     ok = res.status[k] == dyn.STATUS_OK and m is not None
-    ext = res.extrema[k] * 1e6
+    j = res.probe_index
+    ext = res.extrema[k][:, j:j + 2] * 1e6                  # the probe's x, y
     return {'speed_rpm': n, 'clearance_um': c, 'interference_um': i,
             'motion': m.kind if ok else 'diverged',
             'period': m.period if ok else None,
@@ -139,7 +147,7 @@ def tail_revolutions(motion, tail_revs: int) -> int:
 def one_x(model, ops, res, settings: Settings, threads=None, rotor=None):
     """(amplitudes (S, 2) m of 1X at the probe; tail revolutions (S,)) continuing each case of
     ``res`` from its last section state. NaN where the run or its continuation failed."""
-    rotor = an._rotor(rotor)
+    rotor = rotor_model(settings.rotor) if rotor is None else rotor
     S = len(ops)
     systems = rotor.build_many(model, ops, tables=False)      # the same systems as the sweep's
     omegas = np.array([op.speed for op in ops])
@@ -157,7 +165,7 @@ def one_x(model, ops, res, settings: Settings, threads=None, rotor=None):
             continue
         fs = 1.0 / (settings.dt * strides[k])
         f_rot = omegas[k] / (2 * math.pi)
-        xy = rotor.probe(out[k, :rows[k]])
+        xy = rotor.probe(out[k, :rows[k]], settings.probe_station or None)
         for j in (0, 1):
             amp[k, j] = an.harmonic_fit(xy[:, j], fs, f_rot, [1.0])[1.0][0]
     return amp, tails

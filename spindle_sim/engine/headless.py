@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core.analysis import HarmonicFit, OrbitExtent
 from ..core.params import RUN_RANGES, check_range
-from ..core.rotor import rotor_model
+from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..interface import TOPICS
 from . import settings as S
 from .integrator import Integrator
@@ -150,7 +150,7 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     every state written to ``data`` (.csv / .npy / .npz) as it comes; about ``plot_points``
     evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2))."""
     from ..io.columns import ColumnWriter
-    rotor = rotor or rotor_model(values.get('rotor_model', 'lumped'))
+    rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR))
     total = samples_for(values, duration_s)
     fs = values['sample_rate_hz']
     skip = int(round(transient_s * fs))

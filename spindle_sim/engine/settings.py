@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 from ..core.analysis import WINDOWS
 from ..core.params import (GMM, INPUT_RANGES, RPM, UM, SpindleModel, check_range,
                            validate_inputs, with_inputs)
+from ..core.rotor import DEFAULT_ROTOR
 from ..core.vibrometer import VibrometerConfig
 from ..interface import FRAME_ID, RECORDABLE
 
@@ -104,9 +105,9 @@ SPECS = (
          group='recording'),
     Spec('record_compression', 'none', '', 'chunk compression of recordings',
          choices=('none', 'zstd', 'lz4'), group='recording'),
-    Spec('rotor_model', 'lumped', '',
-         "rotor model: 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre) or "
-         "'flexible' (FE shaft with tilt, bearings at their stations, probe at the shaft end)",
+    Spec('rotor_model', DEFAULT_ROTOR, '',
+         "rotor model: 'flexible' (FE shaft with tilt, bearings at their stations, probe at "
+         "the shaft end) or 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre)",
          choices=('lumped', 'flexible'), read_only=True, group='startup'),
     Spec('probe_station', '', '',
          "axial station the vibrometer looks at; empty = the model's default (lumped: "

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from ..core.rotor import rotor_model
+from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
@@ -55,7 +55,7 @@ class Simulation:
     def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
         self.sink = sink
         self.log = log
-        self.rotor = rotor or rotor_model(values.get('rotor_model', 'lumped'))
+        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR))
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
         self.integ = Integrator(values, model, self.rotor, log,

@@ -34,8 +34,13 @@ RESYNC = 4096     # steps between exact re-evaluations of the unbalance angle
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def _rhs(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy):
-    """dy/dt of the state ``y`` into ``dy``; (c, s): cos, sin of the unbalance angle."""
+def _rhs(y, c, s, omega, alpha, wg, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, dy):
+    """dy/dt of the state ``y`` into ``dy``; (c, s): cos, sin of the unbalance angle.
+
+    ``AT`` is (2n, n), the transpose of Minv [K, C + w G] or of Minv [K, C]; with the latter
+    ``wg`` (the stage's speed) adds the gyroscopic part from ``GT`` (n, n, transposed), else
+    ``wg`` is 0. Column-wise accumulation into ``acc``: 1.6x faster here than row dot products.
+    """
     n = bg.shape[0]
     r = n - 4
     fu = p[I_UNBALANCE]
@@ -46,32 +51,53 @@ def _rhs(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy):
     bxr, byr = table_force(y[r + 2], y[r + 3], 0.0, p[I_CS2_R], p[I_IHS_R], tab_r, 0.0, 0.0, bg,
                            bg, 0.0, False)
     for i in range(n):
-        dy[i] = y[n + i]
-        a = (bg[i] + Bu[i, 0] * ux + Bu[i, 1] * uy + Bb[i, 0] * bxl + Bb[i, 1] * byl
-             + Bb[i, 2] * bxr + Bb[i, 3] * byr)
-        for j in range(2 * n):
-            a -= AKC[i, j] * y[j]
+        acc[i] = (bg[i] + Bu[i, 0] * ux + Bu[i, 1] * uy + Bb[i, 0] * bxl + Bb[i, 1] * byl
+                  + Bb[i, 2] * bxr + Bb[i, 3] * byr)
+    for j in range(2 * n):
+        yj = y[j]
+        for i in range(n):
+            acc[i] -= AT[j, i] * yj
+    if wg != 0.0:
         for j in range(n):
-            a -= omega * AG[i, j] * y[n + j]
-        dy[n + i] = a
+            vj = wg * y[n + j]
+            for i in range(n):
+                acc[i] -= GT[j, i] * vj
+    for i in range(n):
+        dy[i] = y[n + i]
+        dy[n + i] = acc[i]
+
+
+@numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
+def _operator(AT, GT, omega, alpha):
+    """(matrix, gyroscopic flag) for a run: with a constant speed the gyroscopic term is folded
+    into the damping columns once (a third fewer products per step), under a ramp it is not."""
+    if alpha != 0.0:
+        return AT, 1.0
+    n = GT.shape[0]
+    A = AT.copy()
+    for j in range(n):
+        for i in range(n):
+            A[n + j, i] += omega * GT[j, i]
+    return A, 0.0
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def _step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, AKC, AG, bg, Bu, Bb, tab_l,
-          tab_r, k1, k2, k3, k4, tmp):
-    """One RK4 step of ``y`` in place; k1 keeps f(y) at the step's start."""
+def _step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, g, dt, p, AT, GT, bg, Bu, Bb, tab_l,
+          tab_r, k1, k2, k3, k4, tmp, acc):
+    """One RK4 step of ``y`` in place; k1 keeps f(y) at the step's start; ``g`` 1 adds the
+    gyroscopic term at each stage's speed, 0 when ``AT`` holds it already."""
     m = y.shape[0]
     h2 = 0.5 * dt
-    _rhs(y, c0, s0, w0, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k1)
+    _rhs(y, c0, s0, w0, alpha, g * w0, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, k1)
     for j in range(m):
         tmp[j] = y[j] + h2 * k1[j]
-    _rhs(tmp, c1, s1, w1, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k2)
+    _rhs(tmp, c1, s1, w1, alpha, g * w1, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, k2)
     for j in range(m):
         tmp[j] = y[j] + h2 * k2[j]
-    _rhs(tmp, c1, s1, w1, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k3)
+    _rhs(tmp, c1, s1, w1, alpha, g * w1, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, k3)
     for j in range(m):
         tmp[j] = y[j] + dt * k3[j]
-    _rhs(tmp, c2, s2, w2, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k4)
+    _rhs(tmp, c2, s2, w2, alpha, g * w2, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, k4)
     d = dt / 6.0
     for j in range(m):
         y[j] += d * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
@@ -95,7 +121,7 @@ def _status(y, p, n):
 
 
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, out,
+def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r, out,
               stride):
     """Advance ``y`` in place by ``nsteps`` RK4 steps (the lumped kernel's contract: the
     unbalance angle phase0 + omega t + alpha t^2 / 2, every ``stride``-th state into ``out``;
@@ -107,6 +133,8 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l
     k3 = np.empty(m)
     k4 = np.empty(m)
     tmp = np.empty(m)
+    acc = np.empty(n)
+    AT, g = _operator(AKCT, AGT, omega, alpha)
     good = y.copy()
     count = 0
     k_out = 0
@@ -128,8 +156,8 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l
         s1 = s0 * ch + c0 * sh
         c2 = c0 * cf - s0 * sf
         s2 = s0 * cf + c0 * sf
-        _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, dt,
-              p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp)
+        _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, g,
+              dt, p, AT, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
         c0 = c2
         s0 = s2
         if (i + 1) % CHECK == 0 or i + 1 == nsteps:
@@ -148,7 +176,7 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l
 
 
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r,
+def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
                  section, extrema):
     """``n_rev`` revolutions at constant speed; the state at every revolution after ``n_skip``
     into ``section`` (cubic Hermite), each position's min / max into ``extrema`` (2, n)."""
@@ -162,6 +190,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKC, AG, bg, Bu, Bb, ta
     y_old = np.empty(m)
     f_old = np.empty(m)
     f_new = np.empty(m)
+    acc = np.empty(n)
+    AT, g = _operator(AKCT, AGT, omega, 0.0)
     for j in range(n):
         extrema[0, j] = math.inf
         extrema[1, j] = -math.inf
@@ -183,8 +213,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKC, AG, bg, Bu, Bb, ta
         c2 = c0 * cf - s0 * sf
         s2 = s0 * cf + c0 * sf
         y_old[:] = y
-        _step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, dt, p, AKC, AG, bg, Bu, Bb,
-              tab_l, tab_r, k1, k2, k3, k4, tmp)
+        _step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, g, dt, p, AT, AGT, bg, Bu, Bb,
+              tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
         f_old[:] = k1
         c0 = c2
         s0 = s2
@@ -199,7 +229,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKC, AG, bg, Bu, Bb, ta
         t_new = t + dt
         while rev < n_rev and (rev + 1) * period <= t_new:
             if rev >= n_skip:
-                _rhs(y, c0, s0, omega, 0.0, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, f_new)
+                _rhs(y, c0, s0, omega, 0.0, 0.0, p, AT, AGT, bg, Bu, Bb, tab_l, tab_r, acc,
+                     f_new)
                 sfrac = ((rev + 1) * period - t) / dt
                 s2_ = sfrac * sfrac
                 s3_ = s2_ * sfrac
@@ -225,5 +256,6 @@ def rhs_at(y, phase, omega, alpha, system) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _rhs_at(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy):
-    _rhs(y, c, s, omega, alpha, p, AKC, AG, bg, Bu, Bb, tab_l, tab_r, dy)
+def _rhs_at(y, c, s, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r, dy):
+    _rhs(y, c, s, omega, alpha, omega, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
+         np.empty(bg.shape[0]), dy)

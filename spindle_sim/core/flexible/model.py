@@ -83,8 +83,8 @@ class FlexSystem:
     """The reduced flexible rotor at one operating point (see the module docstring)."""
 
     params: np.ndarray            # packed scalars, kernels.P_NAMES
-    AKC: np.ndarray               # (n, 2n) Minv [K C]
-    AG: np.ndarray                # (n, n) Minv G, per rad/s
+    AKC_T: np.ndarray             # (2n, n) (Minv [K C]) transposed: the kernels' layout
+    AG_T: np.ndarray              # (n, n) (Minv G) transposed, per rad/s
     bg: np.ndarray                # (n,) Minv f_gravity
     Bu: np.ndarray                # (n, 2) unbalance planes
     Bb: np.ndarray                # (n, 4) ring forces
@@ -111,7 +111,7 @@ class FlexSystem:
 
     @property
     def kernel_args(self) -> tuple:
-        return (self.params, self.AKC, self.AG, self.bg, self.Bu, self.Bb, self.tab_l,
+        return (self.params, self.AKC_T, self.AG_T, self.bg, self.Bu, self.Bb, self.tab_l,
                 self.tab_r)
 
 
@@ -259,8 +259,8 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
         p[smax_i] = hs * table_layout(cs)[1]
         tabs.append(tab)
     return FlexSystem(
-        params=p, AKC=np.ascontiguousarray(Minv @ np.hstack([K, C])),
-        AG=np.ascontiguousarray(Minv @ G), bg=Minv @ f_g, Bu=np.ascontiguousarray(Minv @ U),
+        params=p, AKC_T=np.ascontiguousarray((Minv @ np.hstack([K, C])).T),
+        AG_T=np.ascontiguousarray((Minv @ G).T), bg=Minv @ f_g, Bu=np.ascontiguousarray(Minv @ U),
         Bb=np.ascontiguousarray(Minv @ Bring), tab_l=tabs[0], tab_r=tabs[1], speed=speed, M=M,
         K=K, C=C, G=G, f_g=f_g, probes={name: r @ T for name, r in rows.items()}, law=law,
         clearances=tuple(sp.clearance for sp in supports), supports=tuple(supports),
@@ -369,14 +369,16 @@ class FlexibleDiverged(ValueError):
 class FlexibleRotor(RotorModel):
     """FE Timoshenko shaft with disks, bearings at their stations, outer rings in their bores.
 
-    ``geometry``: a :class:`.geometry.Geometry` (default: config/flexible_rotor.yaml)."""
+    ``geometry``: a :class:`.geometry.Geometry` (default: config/flexible_rotor.yaml);
+    ``model``: the SpindleModel at whose nominal point the retained modes are counted (default:
+    the configured one)."""
 
     name = 'flexible'
 
-    def __init__(self, geometry: Geometry | None = None):
+    def __init__(self, geometry: Geometry | None = None, model=None):
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
-        n = self._size()
+        n = self._size() if model is None else _nominal(self.geometry, model).n
         names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
         self.dof_names = names + tuple(f'q{i}' for i in range(len(names), n - 4)) + RING_NAMES
 
@@ -499,13 +501,16 @@ class FlexibleRotor(RotorModel):
             list(ex.map(one, range(S)))
         return sections, extrema, status, steps
 
+    def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
+        """The interface's continuation, with the tables filled where the systems were built
+        without them (as :meth:`run_cases` does)."""
+        systems = [_with_tables(s) if s.tab_l.shape[0] == 0 else s for s in systems]
+        return super().continue_cases(systems, starts, dt, nsteps, strides, threads)
+
     # -- the probe -------------------------------------------------------------------------------
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
-        i = 2 * self.stations.index(self.station(station))
+        i = self.probe_index(station)
         return states[:, i:i + 2]
-
-    def orbit_size(self, extrema: np.ndarray) -> float:
-        return float(np.max(extrema[1, :2] - extrema[0, :2]))
 
     def with_unbalance(self, system, unbalance: float) -> FlexSystem:
         p = system.params.copy()
@@ -528,13 +533,19 @@ def _default_geometry() -> Geometry:
     return load_geometry()
 
 
-@lru_cache(maxsize=8)
-def _nominal(geometry: Geometry) -> FlexSystem:
-    from ..params import RPM, UM, OperatingPoint, load_model
-    model = load_model()
+def _nominal(geometry: Geometry, model=None) -> FlexSystem:
+    from ..params import RPM, UM, OperatingPoint
+    if model is None:
+        return _nominal_default(geometry)
     op = OperatingPoint(speed=10000 * RPM, clearance=4 * UM, interference=10 * UM)
     sup = tuple(support_stiffness(model, side, op) for side in SIDES)
     return reduce(model, geometry, sup, op.speed, tables=False)
+
+
+@lru_cache(maxsize=8)
+def _nominal_default(geometry: Geometry) -> FlexSystem:
+    from ..params import load_model
+    return _nominal(geometry, load_model())
 
 
 def _nominal_size(geometry: Geometry) -> int:
