@@ -66,6 +66,8 @@ spindle:
   rotor_load_share_left: 0.5  # fraction of rotor weight on the front support (bearing
                               # positions are in the lost Table 2: equal split assumed)
   unbalance: 20.0e-6          # kg m (20 g mm, paper Sec. 3.4)
+  unbalance_phase_deg: 0.0    # the unbalance's angle ahead of the shaft's angle reference (the
+                              # vibrometer's runout track); the paper gives none; calibrate fits
   preload: 450.0              # N, axial, force-controlled (paper Sec. 4)
   gravity: 9.81               # m/s^2
   shaft_length_Ls: 0.30       # m, L_s of Eq. (8): not given (Table 2 lost); spindle-like guess

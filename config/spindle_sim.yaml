@@ -32,6 +32,7 @@
     record_compression: none              # none | zstd | lz4
     rotor_model: flexible                 # flexible | lumped (read-only)
     probe_station: ''                     # '' = the model's default station (read-only)
+    model_config: ''                      # spindle model YAML; '' = the packaged one (read-only)
     frame_id: spindle_shaft_end           # (read-only)
     # the laser vibrometer model (spindle_sim/core/vibrometer.py explains the values)
     vibrometer:

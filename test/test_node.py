@@ -659,3 +659,29 @@ def test_interface_table_is_what_the_node_offers(ctx):
     finally:
         node.shutdown()
         node.destroy_node()
+
+
+def test_model_config_gives_the_model_and_its_unbalance_default(ctx, tmp_path):
+    """The read-only model_config (e.g. calibrate's calibrated_model.yaml): the node runs that
+    model, and its unbalance / preload are the defaults of unbalance_gmm / preload_n; a bad
+    file stops the start with its name."""
+    import yaml
+    from spindle_sim.core.params import config_dir
+    cfg = yaml.safe_load((config_dir() / 'spindle_model.yaml').read_text())
+    cfg['spindle']['unbalance'] = 35e-6
+    cfg['spindle']['unbalance_phase_deg'] = 40.0
+    path = tmp_path / 'calibrated_model.yaml'
+    path.write_text(yaml.safe_dump(cfg))
+    node, lis, ex = start(ctx, {'model_config': str(path), 'real_time_factor': 0.0},
+                          listener=False)
+    try:
+        assert node.get_parameter('unbalance_gmm').value == pytest.approx(35.0)
+        assert node.engine.integ.model.unbalance == pytest.approx(35e-6)
+        assert math.degrees(node.engine.integ.model.unbalance_phase) == pytest.approx(40.0)
+        r = node.set_parameters([Parameter('model_config', value='')])[0]
+        assert not r.successful                                   # read-only
+    finally:
+        stop(node, lis, ex)
+    with pytest.raises((OSError, ValueError), match='nowhere.yaml'):
+        SpindleSimNode(context=ctx, start=False, parameter_overrides=[
+            Parameter('model_config', value=str(tmp_path / 'nowhere.yaml'))])

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import campbell, dynamics, fig22, figures, measured, stiffness
+from . import calibrate, campbell, dynamics, fig22, figures, measured, stiffness
 
 PROG = 'spindle-sim'
 
@@ -36,6 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     measured.add_parsers(sub)
     campbell.add_parsers(sub)
     fig22.add_parsers(sub)
+    calibrate.add_parsers(sub)
     add_fit_design(sub)
     p = sub.add_parser('mcap-recover', help='rewrite a truncated MCAP into a complete one',
                        description='Copy every complete message of a truncated or unfinished '

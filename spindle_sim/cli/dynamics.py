@@ -130,6 +130,14 @@ def _refuse(args, why, **flags):
             raise ValueError(f'{flag} {why}')
 
 
+def _model_path(args):
+    """--config, else the model_config of --params-file, else None (the packaged model)."""
+    if args.config or not args.params_file:
+        return args.config
+    from ..engine import headless as H
+    return H.params_file_values(args.params_file).get('model_config') or None
+
+
 def _engine_values(args, model):
     """The node's parameter values for this run: --params-file (a ros__parameters YAML such as
     config/spindle_sim.yaml), then the operating-point flags; validated as the node does."""
@@ -158,7 +166,7 @@ def cmd_simulate(args) -> int:
     _refuse(args, 'applies only with --out', compression='--compression',
             ideal_vibrometer='--ideal-vibrometer', force='--force')
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
-    model = load_model(args.config)
+    model = load_model(_model_path(args))
     values = _engine_values(args, model)
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'simulating')
     try:
@@ -200,7 +208,7 @@ def _simulate_to_mcap(args) -> int:
     validate_run(args.duration_s, args.transient_s, args.step_s)
     _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
             transient_s='--transient-s', data='--data', output='--output')
-    model = load_model(args.config)
+    model = load_model(_model_path(args))
     values = _engine_values(args, model)
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
     try:

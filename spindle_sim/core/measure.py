@@ -73,7 +73,8 @@ def signal_summary(x: np.ndarray, y: np.ndarray | None, fs: float, f_rot: float 
         rng = float(v.max() - v.min())
         out[name] = {'range': rng, 'amplitude': 0.5 * rng,
                      'mean': float(v.mean()), 'rms': float(np.std(v)),
-                     'harmonics': {o: a for o, (a, _) in h.items()}}
+                     'harmonics': {o: a for o, (a, _) in h.items()},
+                     'phases': {o: ph for o, (_, ph) in h.items()}}
     return out
 
 

@@ -111,6 +111,7 @@ class SpindleModel:
     inner_loss_factor: float          # eta: C_r = eta K_r / omega
     outer_beta: float                 # beta_b: C_b = beta_b K_b, s
     temperatures: Temperatures
+    unbalance_phase: float = 0.0      # rad: the unbalance's angle ahead of the shaft reference
 
     def support_load(self, side: str) -> float:
         """Static radial load (N) the pedestal contact of one side carries under gravity.
@@ -339,6 +340,7 @@ def _model(cfg: dict) -> SpindleModel:
             exponent=float(t['exponent']), pedestal=float(t['pedestal']),
             outer_ring=float(t['outer_ring']), inner_ring=float(t['inner_ring']),
             ball=float(t['ball']), shaft=float(t['shaft'])),
+        unbalance_phase=math.radians(float(s.get('unbalance_phase_deg', 0.0))),
     )
 
 

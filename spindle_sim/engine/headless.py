@@ -53,7 +53,7 @@ def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
     ``step_s`` and real_time_factor 0, validated as the node validates them."""
     step = check_range('step_s', step_s, *RUN_RANGES['step_s'])
     fs = float(round(1.0 / step, 6))
-    v = S.defaults()
+    v = dict(S.defaults(), **S.model_defaults(model))
     for k in ('publish_rate_hz', 'decimated_rate_hz'):
         ratio = fs / v[k]
         if abs(ratio - round(ratio)) > 1e-9 * ratio:

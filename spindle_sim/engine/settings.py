@@ -109,6 +109,10 @@ SPECS = (
          "rotor model: 'flexible' (FE shaft with tilt, bearings at their stations, probe at "
          "the shaft end) or 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre)",
          choices=('lumped', 'flexible'), read_only=True, group='startup'),
+    Spec('model_config', '', '',
+         'spindle model YAML (as --config of the command line, e.g. the calibrated_model.yaml '
+         'that spindle-sim calibrate writes); empty = the packaged config/spindle_model.yaml',
+         read_only=True, group='startup'),
     Spec('probe_station', '', '',
          "axial station the vibrometer looks at; empty = the model's default (lumped: "
          "rotor_centre; flexible: shaft_end, or front_bearing, motor_rotor, rear_bearing)",
@@ -147,6 +151,12 @@ SPEC = {s.name: s for s in SPECS}
 
 def defaults() -> dict:
     return {s.name: s.default for s in SPECS}
+
+
+def model_defaults(model: SpindleModel) -> dict:
+    """The defaults a model file sets (--config, model_config): its unbalance and preload stand
+    in for the packaged file's as the node's defaults of unbalance_gmm and preload_n."""
+    return {'unbalance_gmm': round(model.unbalance / GMM, 9), 'preload_n': float(model.preload)}
 
 
 def _whole(name: str, ratio: float, what: str) -> None:

@@ -50,9 +50,16 @@ class SpindleSimNode(Node):
     def __init__(self, *, context=None, parameter_overrides=None, start: bool = True,
                  status_line: bool = False, model=None):
         super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides)
-        self._model = model or load_model()
+        # the model first (OSError / ValueError naming the file: no start on a bad model file):
+        # its unbalance and preload are the defaults of unbalance_gmm and preload_n
+        spec = S.SPEC['model_config']
+        path = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+        self._model = model or load_model(path or None)
+        own = S.model_defaults(self._model)
         for spec in S.SPECS:
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            if spec.name != 'model_config':
+                self.declare_parameter(spec.name, own.get(spec.name, spec.default),
+                                       descriptor(spec))
         self._values = {s.name: self.get_parameter(s.name).value for s in S.SPECS}
         S.validate(self._values, list(self._values), self._model)   # ValueError: bad start
         self.pubs = {t.key: self.create_publisher(message_class(t.type), t.name, qos(t))

@@ -1,0 +1,74 @@
+"""Wall time of the synthetic calibration (test/test_calibrate.py's case), and its scaling.
+
+Records of the node's vibrometer (noise on, seeded) from a model with unbalance 35 g mm, phase
+40 deg, loss factor 0.02, 0.6 s each; ``spindle-sim calibrate`` of the three from the model's
+defaults with the default (flexible) rotor. Printed: wall time (target <= 60 s), evaluations,
+seconds per evaluation, the recovered values; then the same with 1 and 2 worker threads and with
+5 speeds, as ratios to the first run.
+
+    .venv/bin/python bench/bench_calibrate.py
+"""
+
+import contextlib
+import io
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from spindle_sim.cli import main  # noqa: E402
+from spindle_sim.core.params import GMM, config_dir  # noqa: E402
+
+FIT = 'unbalance_gmm,unbalance_phase_deg,damping_loss_factor'
+
+
+def quiet(argv):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(argv)
+    assert code == 0, argv
+    return buf.getvalue()
+
+
+def calibrate(d, speeds, workers):
+    t = time.perf_counter()
+    out = json.loads(quiet(['calibrate', *[str(d / f'r{n}.mcap') for n in speeds], '--fit', FIT,
+                            '--output', str(d / f'out-{len(speeds)}-{workers}'), '--json',
+                            '--no-progress', '--workers', str(workers)]))
+    return time.perf_counter() - t, out
+
+
+def main_() -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        cfg = yaml.safe_load((config_dir() / 'spindle_model.yaml').read_text())
+        cfg['spindle']['unbalance'] = 35 * GMM
+        cfg['spindle']['unbalance_phase_deg'] = 40.0
+        cfg['damping']['inner_loss_factor'] = 0.02
+        (d / 'truth.yaml').write_text(yaml.safe_dump(cfg))
+        speeds = (4000, 7500, 9000, 5000, 6000)
+        for n in speeds:
+            quiet(['simulate', '--config', str(d / 'truth.yaml'), '--speed-rpm', str(n),
+                   '--clearance-um', '4', '--interference-um', '10', '--duration-s', '0.6',
+                   '--out', str(d / f'r{n}.mcap'), '--json'])
+        runs = [(speeds[:3], 2), (speeds[:3], 1), (speeds, 2)]
+        base = None
+        for sp, w in runs:
+            wall, out = calibrate(d, sp, w)
+            base = base or wall
+            f = {k: round(v['value'], 4) for k, v in out['fitted'].items()}
+            print(f'{len(sp)} speeds, {w} worker(s): {wall:6.1f} s ({wall / base:.2f} x the '
+                  f'first), {out["model_runs"]} model runs of {out["seconds_per_evaluation"]:.2f}'
+                  f' s; fitted {f}' + ('   (target <= 60 s: '
+                                      f'{"ok" if wall <= 60 else "MISSED"})' if wall == base
+                                      else ''))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main_())

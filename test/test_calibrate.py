@@ -1,0 +1,151 @@
+"""``spindle-sim calibrate``: a known truth recovered from our own seeded vibrometer records,
+held-out speeds predicted, non-identifiable requests reported, bad input refused cleanly."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from spindle_sim.cli import main
+from spindle_sim.core.params import GMM, config_dir, load_model
+
+TRUTH = {'unbalance_gmm': 35.0, 'unbalance_phase_deg': 40.0, 'damping_loss_factor': 0.02}
+FIT_SPEEDS = (4000, 7500, 9000)
+HOLDOUT_SPEEDS = (5000, 6000)
+
+
+@pytest.fixture(scope='module')
+def records(tmp_path_factory):
+    """Records of the node's vibrometer (noise on, seeded) from a model with the known truth."""
+    d = tmp_path_factory.mktemp('cal')
+    cfg = yaml.safe_load((config_dir() / 'spindle_model.yaml').read_text())
+    cfg['spindle']['unbalance'] = TRUTH['unbalance_gmm'] * GMM
+    cfg['spindle']['unbalance_phase_deg'] = TRUTH['unbalance_phase_deg']
+    cfg['damping']['inner_loss_factor'] = TRUTH['damping_loss_factor']
+    truth = d / 'truth.yaml'
+    truth.write_text(yaml.safe_dump(cfg))
+    paths = {}
+    for n in FIT_SPEEDS + HOLDOUT_SPEEDS:
+        paths[n] = d / f'r{n}.mcap'
+        assert main(['simulate', '--config', str(truth), '--speed-rpm', str(n),
+                     '--clearance-um', '4', '--interference-um', '10', '--duration-s', '0.6',
+                     '--out', str(paths[n]), '--json']) == 0
+    return d, paths
+
+
+def _run(capsys, *argv):
+    code = main(['calibrate', *map(str, argv), '--json', '--no-progress'])
+    cap = capsys.readouterr()
+    return code, (json.loads(cap.out) if code == 0 else None), cap.err
+
+
+def test_synthetic_truth_is_recovered_and_held_out_speeds_predicted(records, capsys, tmp_path):
+    d, paths = records
+    out = tmp_path / 'cal'
+    code, s, err = _run(capsys, *[paths[n] for n in FIT_SPEEDS + HOLDOUT_SPEEDS],
+                        '--holdout-speeds', *HOLDOUT_SPEEDS, '--fit', ','.join(TRUTH),
+                        '--output', out)
+    assert code == 0, err
+    f = s['fitted']
+    assert s['identifiable'] and not s['warnings']
+    assert f['unbalance_gmm']['value'] == pytest.approx(35.0, rel=0.05)
+    assert abs(f['unbalance_phase_deg']['value'] - 40.0) <= 3.0
+    assert f['damping_loss_factor']['value'] == pytest.approx(0.02, rel=0.05)
+    for v in f.values():                       # an interval around each value
+        assert v['ci95'][0] < v['value'] < v['ci95'][1]
+    # started from the model's defaults, not from anything the records carry
+    assert s['start'] == pytest.approx({'unbalance_gmm': 20.0, 'unbalance_phase_deg': 0.0,
+                                        'damping_loss_factor': 0.01})
+    # the held-out speeds, predicted within 5 % (amplitudes) / 3 deg (phases)
+    held = s['holdout']
+    assert {r['speed_rpm'] for r in held} == set(HOLDOUT_SPEEDS)
+    for r in held:
+        if r['unit'] == 'deg':
+            assert abs(r['error']) <= 3.0, r
+        elif r['measured'] > 0.1:             # above the vibrometer's noise floor
+            assert abs(r['pct_error']) <= 5.0, r
+    assert len(np.array(s['correlation'])) == 3
+    # the calibrated model: --config of every command and the node's model_config accept it
+    names = {p.name for p in out.iterdir()}
+    assert {'calibration.json', 'calibrated_model.yaml', 'calibrated_params.yaml',
+            'amplitude_vs_speed.png', 'spectra.png'} <= names
+    m = load_model(out / 'calibrated_model.yaml')
+    assert m.unbalance / GMM == pytest.approx(f['unbalance_gmm']['value'])
+    assert np.degrees(m.unbalance_phase) == pytest.approx(f['unbalance_phase_deg']['value'])
+    params = yaml.safe_load((out / 'calibrated_params.yaml').read_text())
+    assert params['spindle_sim']['ros__parameters']['model_config'] == str(
+        (out / 'calibrated_model.yaml').resolve())
+    assert main(['simulate', '--config', str(out / 'calibrated_model.yaml'), '--speed-rpm',
+                 '5000', '--duration-s', '0.05', '--transient-s', '0.01', '--json']) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert sim['harmonics_x_um']['1X'] > 0
+
+
+def test_a_non_identifiable_request_is_reported_not_given_a_confident_number(records, capsys,
+                                                                            tmp_path):
+    """Unbalance and loss factor from one speed's 1X amplitudes: two features, two unknowns."""
+    _, paths = records
+    code, s, err = _run(capsys, paths[4000], '--fit', 'unbalance_gmm,damping_loss_factor',
+                        '--features', 'amplitude_1x', '--output', tmp_path / 'o')
+    assert code == 0, err
+    assert s['identifiable'] is False and s['warnings']
+    assert all(v['ci95'] is None and v['std'] is None for v in s['fitted'].values())
+    assert s['correlation'] is None
+    main(['calibrate', str(paths[4000]), '--fit', 'unbalance_gmm,damping_loss_factor',
+          '--features', 'amplitude_1x', '--output', str(tmp_path / 'o2'), '--no-progress'])
+    assert 'NOT IDENTIFIABLE' in capsys.readouterr().out
+
+
+def test_a_table_of_measured_values_calibrates_too(records, capsys, tmp_path):
+    """The same truth given as a table of 1X / 2X amplitudes per speed and direction."""
+    d, paths = records
+    code, s, err = _run(capsys, *[paths[n] for n in FIT_SPEEDS], '--fit', 'unbalance_gmm',
+                        '--output', tmp_path / 'a')
+    assert code == 0, err
+    rows = {}
+    for r in s['residuals']:
+        rows.setdefault(r['speed_rpm'], {})[f'{r["feature"]}_um_{r["axis"]}'] = r['measured']
+    table = tmp_path / 'table.csv'
+    cols = sorted(next(iter(rows.values())))
+    table.write_text('speed_rpm,' + ','.join(cols) + '\n' + ''.join(
+        f'{n:g},' + ','.join(f'{v[c]:.6g}' for c in cols) + '\n' for n, v in rows.items()))
+    code, t, err = _run(capsys, table, '--fit', 'unbalance_gmm', '--clearance-um', '4',
+                        '--interference-um', '10', '--output', tmp_path / 'b')
+    assert code == 0, err
+    assert t['fitted']['unbalance_gmm']['value'] == pytest.approx(
+        s['fitted']['unbalance_gmm']['value'], rel=1e-3)
+    assert t['fitted']['unbalance_gmm']['value'] == pytest.approx(35.0, rel=0.05)
+
+
+@pytest.mark.parametrize('case, argv, words', [
+    ('unknown parameter', ['--fit', 'stiffness'], ['--fit', 'unbalance_gmm']),
+    ('speed out of range', ['--fit', 'unbalance_gmm', '--speed-rpm', '30000'],
+     ['speed_rpm', '24000']),
+    ('feature a table lacks', ['--fit', 'unbalance_gmm', '--features', 'phase_1x'], ['phase']),
+    ('no convergence', ['--fit', 'unbalance_gmm,unbalance_phase_deg', '--max-evaluations', '2'],
+     ['converge']),
+    ('bad initial', ['--fit', 'unbalance_gmm', '--initial', 'unbalance_gmm=5000'],
+     ['unbalance_gmm', '2000']),
+    ('holdout without record', ['--fit', 'unbalance_gmm', '--holdout-speeds', '1234'],
+     ['1234']),
+])
+def test_bad_input_is_one_line_and_leaves_no_output(records, capsys, tmp_path, case, argv,
+                                                     words):
+    _, paths = records
+    src = paths[4000]
+    if case == 'feature a table lacks':
+        src = tmp_path / 'plain.csv'                  # a recorder's CSV: time, x only
+        t = np.arange(20000) / 1e5
+        np.savetxt(src, np.column_stack([t, np.sin(2 * np.pi * 66.7 * t)]),
+                   delimiter=',', header='Time[s],CH1[um]', comments='')
+        argv = argv + ['--speed-rpm', '4000', '--clearance-um', '4', '--interference-um', '10']
+    out = tmp_path / 'never'
+    code = main(['calibrate', str(src), *argv, '--output', str(out), '--no-progress'])
+    err = capsys.readouterr().err
+    assert code in (1, 2)
+    assert len(err.strip().splitlines()) == 1 and 'Traceback' not in err, err
+    for w in words:
+        assert w in err, (w, err)
+    assert not out.exists()
+    assert not list(tmp_path.glob('.never*'))
