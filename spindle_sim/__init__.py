@@ -45,8 +45,11 @@ module                          responsibility
 ``plots``                       matplotlib figures (Agg), ``ax=None``, return the figure
 ``figures``                     every paper-figure analogue and the paper-vs-model table
 ``measured``                    ``analyze`` / ``compare`` of recorded and measured files
+``calibration``                 ``calibrate``: measured features, the model's side, least
+                                squares, intervals, identifiability
 ``cli``                         ``spindle-sim`` subcommands (``cli.stiffness``,
-                                ``cli.dynamics``, ``cli.figures``, ``cli.measured``)
+                                ``cli.dynamics``, ``cli.figures``, ``cli.measured``,
+                                ``cli.calibrate``, ``cli.campbell``, ``cli.fig22``)
 ``clitools``                    strict JSON (NaN as null), one-line file errors, versions
 ``entry``                       console-script entry points, quiet about stop signals
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache
