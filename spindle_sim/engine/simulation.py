@@ -129,6 +129,11 @@ class Simulation:
     def running(self) -> bool:
         return any(t.is_alive() for t in self._threads)
 
+    @property
+    def alive(self) -> bool:
+        """Every engine thread started and still running (one that failed is not)."""
+        return bool(self._threads) and all(t.is_alive() for t in self._threads)
+
     def snapshot(self) -> dict:
         """Everything /diagnostics reports, from the latest published samples."""
         integ = self.integ
