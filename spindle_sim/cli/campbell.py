@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..core import DEFAULT_ROTOR
 from ._common import RIG_RANGES_RPM, finish, model_args, rig_args, rig_speeds
 
 
@@ -12,8 +13,8 @@ def add_parsers(sub) -> None:
                     'the static equilibrium at each speed (bore-contact tangent stiffness '
                     'included), the 1X and 2X lines and the critical speeds where they cross.')
     model_args(s)
-    s.add_argument('--rotor', choices=('lumped', 'flexible'), default='lumped',
-                   help='rotor model (default lumped)')
+    s.add_argument('--rotor', choices=('lumped', 'flexible'), default=DEFAULT_ROTOR,
+                   help=f"rotor model (default {DEFAULT_ROTOR}, the node's)")
     rig_args(s, 39)
     s.add_argument('--modes', type=int, default=6,
                    help='forward and backward whirl lines to keep (default 6)')
