@@ -103,16 +103,18 @@ class Measurement:
         """Fill ``blk.meas`` (2, N) m, ``blk.dec_k`` / ``blk.dec`` (decimated indices and
         values), and the ring, Poincare points and extents."""
         n = blk.states.shape[0]
-        true_xy = self.rotor.probe(blk.states, self.station)
-        blk.meas = self.vib.process(true_xy[:, 0] - self.reference[0],
-                                    true_xy[:, 1] - self.reference[1], blk.angles)
+        # (2, N) contiguous: the probe's columns of the states are a strided view, on which
+        # min / max and the vibrometer's filters run ~10x slower
+        true_xy = np.ascontiguousarray(self.rotor.probe(blk.states, self.station).T)
+        blk.meas = self.vib.process(true_xy[0] - self.reference[0],
+                                    true_xy[1] - self.reference[1], blk.angles)
         blk.dec_k, blk.dec = self.decim.process(blk.meas)
         blk.ready = blk.dec_k + self.decim.delay    # input index that completes each output
         self.clipped = self.vib.clipped
         self.ring.write(blk.meas)
         self._poincare(blk)
         with self.lock:
-            self._extent.append((blk.first + n - 1, true_xy.min(axis=0), true_xy.max(axis=0)))
+            self._extent.append((blk.first + n - 1, true_xy.min(axis=1), true_xy.max(axis=1)))
 
     def spectrum(self, end: int):
         """(amplitude um (2, K), bin spacing Hz) of the window ending at sample ``end``, both
