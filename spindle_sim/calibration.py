@@ -236,9 +236,11 @@ class Simulator:
     def features(self, model, vib, targets) -> list:
         import time
         t = time.perf_counter()
-        if self.client is not None:
-            futs = self.client.map(_features_task, [self] * len(targets), [model] * len(targets),
-                                   [vib] * len(targets), targets, pure=False)
+        if self.client is not None:               # what a worker needs, not the client
+            task = replace(self, client=None, seconds=[])
+            light = [replace(t, series=None) for t in targets]
+            futs = self.client.map(_features_task, [task] * len(light), [model] * len(light),
+                                   [vib] * len(light), light, pure=False)
             out = self.client.gather(futs)
         elif self.workers > 1 and len(targets) > 1:
             with ThreadPoolExecutor(min(self.workers, len(targets))) as ex:

@@ -149,3 +149,22 @@ def test_bad_input_is_one_line_and_leaves_no_output(records, capsys, tmp_path, c
         assert w in err, (w, err)
     assert not out.exists()
     assert not list(tmp_path.glob('.never*'))
+
+
+def test_on_a_dask_cluster_the_same_fit(records, capsys, tmp_path):
+    """--scheduler: one task per record and evaluation on worker processes (what they are
+    sent must pickle); the same numbers as the local threads."""
+    distributed = pytest.importorskip('distributed')
+    _, paths = records
+    files = [paths[n] for n in FIT_SPEEDS]
+    code, local, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--output',
+                            tmp_path / 'local')
+    assert code == 0, err
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host='127.0.0.1', dashboard_address=None,
+                                  worker_dashboard_address=None, silence_logs=40) as cluster:
+        code, remote, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--output',
+                                 tmp_path / 'dask', '--scheduler', cluster.scheduler_address)
+    assert code == 0, err
+    assert remote['fitted']['unbalance_gmm']['value'] == pytest.approx(
+        local['fitted']['unbalance_gmm']['value'], rel=1e-9)
