@@ -11,7 +11,8 @@ from spindle_sim.cli import main
 from spindle_sim.core.rotor import rotor_model
 
 COMMANDS = ('stiffness', 'simulate', 'spectrum', 'orbit', 'poincare', 'bifurcation', 'fitmap',
-            'figures', 'mcap-recover', 'fit-design', 'analyze', 'compare')
+            'figures', 'mcap-recover', 'fit-design', 'analyze', 'compare', 'calibrate',
+            'campbell', 'fig22')
 
 
 def run_json(capsys, *argv):
