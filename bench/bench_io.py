@@ -3,8 +3,9 @@
 Default: 60 s of data = 6000 messages x 1000 samples (x, y, t as float64: 24 kB each, 144 MB),
 encoded with spindle_sim.io.cdr (rosbags) and written with BagWriter (rosbag2-style MCAP), then
 read back and decoded to numpy arrays with spindle_sim.io.mcap_reader (mcap). ``--recover``
-also times recover() of a copy cut at 90 % with one damaged chunk in the middle (issue 12:
-<= 10 s for 100 MB). Prints the figures, no asserts.
+also times recover() of a copy cut at 90 % with one damaged chunk in the middle, into the same
+compression (undamaged chunks copied whole; issue 12: <= 10 s for 100 MB). Prints the figures,
+no asserts.
 
     .venv/bin/python bench/bench_io.py [--seconds 60] [--compression none|zstd|lz4] [--recover]
 """
@@ -118,12 +119,12 @@ def main(argv: list[str] | None = None) -> int:
             with open(cut, 'wb') as dst:
                 dst.write(data)
             t0 = time.perf_counter()
-            res = recover(cut, os.path.join(tmp, 'fixed.mcap'))
+            res = recover(cut, os.path.join(tmp, 'fixed.mcap'), compression=args.compression)
             rc = time.perf_counter() - t0
             print(f'  recover (cut at 90%, one damaged chunk) {rc:7.3f} s for '
                   f'{len(data) / 1e6:.0f} MB: {res.messages} messages kept of {nmsg}, '
-                  f'{len(res.skipped_chunks)} chunk skipped ({res.skipped_messages})  [<= 10 s '
-                  'for 100 MB]')
+                  f'{len(res.skipped_chunks)} chunk skipped ({res.skipped_messages}), '
+                  f'{res.chunks_copied} of {res.chunks_read} copied whole  [<= 10 s for 100 MB]')
     return 0
 
 

@@ -19,6 +19,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
+from mcap.writer import CompressionType
 from mcap.writer import Writer as PlainMcapWriter
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -720,3 +721,89 @@ def test_recover_never_overwrites_without_force(tmp_path, small_chunks, capsys):
     assert mcap_recover_main([str(small_chunks), str(out), '--force']) == 0
     with BagReader(out) as r:
         assert r.status.used_summary and sum(1 for _ in r.messages(raw=True)) > 0
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_recovery_copies_undamaged_chunks_byte_identical(tmp_path, messages, compression):
+    """Issue 12: an undamaged chunk is written as read (same compression, CRC, bytes), with its
+    message indexes; the summary counts it; rosbags and mcap's readers read the result."""
+    from bags import read_bag
+    from mcap.reader import NonSeekingReader
+    src = write_bag(tmp_path / 'src.mcap', messages, chunk_size=8 * 1024, compression=compression)
+    table = chunk_topics(src)
+    with open(src, 'rb') as f:
+        src_index = {c.chunk_start_offset: c for c in make_reader(f).get_summary().chunk_indexes}
+    data = bytearray(src.read_bytes())
+    k = len(table) // 2
+    data[(table[k][0] + table[k][1]) // 2] ^= 0xFF
+    bad = tmp_path / 'bad.mcap'
+    bad.write_bytes(bytes(data))
+    out = tmp_path / 'out.mcap'
+    res = recover(bad, out, compression=compression)
+    kept = [m for i, (_, _, msgs) in enumerate(table) if i != k for m in msgs]
+    assert res.messages == len(kept) and [s['offset'] for s in res.skipped_chunks] == [table[k][0]]
+    assert res.chunks_copied == res.chunks_read == len(table) - 1
+
+    fixed = out.read_bytes()
+    with open(out, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    good = [src_index[s] for i, (s, _, _) in enumerate(table) if i != k]
+    assert len(chunks) == len(good) and summary.statistics.chunk_count == len(good)
+    for c, s in zip(chunks, good):  # the chunk record and its message indexes, byte for byte
+        end, src_end = c.chunk_start_offset + c.chunk_length, s.chunk_start_offset + s.chunk_length
+        assert fixed[c.chunk_start_offset:end] == data[s.chunk_start_offset:src_end]
+        assert c.message_index_length == s.message_index_length
+        assert fixed[end:end + c.message_index_length] == data[src_end:src_end
+                                                               + s.message_index_length]
+        assert (c.message_start_time, c.message_end_time, c.compression) == (
+            s.message_start_time, s.message_end_time, s.compression)
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    assert summary.statistics.message_count == len(kept)
+    assert {topics[c]: n for c, n in summary.statistics.channel_message_counts.items()
+            if n} == counts_of(kept)
+
+    bag = read_bag(out)  # rosbags
+    assert bag.counts == counts_of(kept)
+    assert by_topic((t, v) for t, msgs in bag.other.items() for _, v in msgs) == by_topic(kept)
+    for make in (make_reader, NonSeekingReader):  # mcap's
+        with open(out, 'rb') as f:
+            got = [(ch.topic, v) for _, ch, _, v in make(
+                f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+        assert by_topic(got) == by_topic(kept)
+    with BagReader(out) as r:
+        assert by_topic((m.topic, plain(m.value)) for m in r.messages()) == by_topic(kept)
+    assert BagReader(out).bag_metadata()['message_count'] == len(kept)
+
+
+def test_recovery_rewrites_chunks_it_cannot_copy(tmp_path):
+    """A chunk whose channel ids the output cannot keep (a second channel on a topic is merged
+    into the first) is decoded and rewritten; every message is kept."""
+    path = tmp_path / 'two.mcap'
+    text = msgdefs.message_definition('rosgraph_msgs/msg/Clock').encode()
+    with open(path, 'wb') as f:
+        w = PlainMcapWriter(f, chunk_size=200, compression=CompressionType.NONE)
+        w.start(profile='ros2')
+        sid = w.register_schema('rosgraph_msgs/msg/Clock', 'ros2msg', text)
+        a, b, c = (w.register_channel(t, 'cdr', sid) for t in ('/a', '/a', '/c'))
+        for k in range(30):
+            t = 1000 + k
+            msg = cdr.encode(None, cdr.Clock(cdr.Time.from_ns(t)))
+            w.add_message((a, b, c)[k // 10] if k % 3 else a, t, msg, t)
+        w.finish()
+    out = tmp_path / 'out.mcap'
+    res = recover(path, out)
+    assert res.messages == 30 and res.topics == {'/a': 23, '/c': 7}
+    with AnyReader([out]) as ar:
+        assert sorted(t for _, t, _ in ar.messages()) == list(range(1000, 1030))
+
+    def chunk_records(p):
+        with open(p, 'rb') as f:
+            s = make_reader(f).get_summary()
+        data = p.read_bytes()
+        return s, {data[c.chunk_start_offset:c.chunk_start_offset + c.chunk_length]
+                   for c in s.chunk_indexes}
+    summary, got = chunk_records(out)
+    _, source = chunk_records(path)
+    assert got & source and got - source  # some copied (only /a in them), some rewritten
+    assert summary.statistics.message_count == 30

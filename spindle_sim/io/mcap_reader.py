@@ -296,7 +296,8 @@ class BagReader:
 
     def records(self, *, skip_damaged: bool = False) -> Iterator[tuple[int, Any]]:
         """``(offset, record)`` in file order: schemas, channels, metadata, chunks (as
-        ``Chunk``), and the messages of each good chunk after it, from ``mcap``'s non-seeking
+        ``Chunk``, once the schemas and channels in it are known), the messages of each good
+        chunk after it (at the chunk's offset), message indexes, from ``mcap``'s non-seeking
         reader; the ``ros2`` checks applied, :attr:`status` kept. Reading stops at a cut-off
         record, and at a damaged chunk unless ``skip_damaged`` (then it is in
         ``status.damaged_chunks`` and reading goes on)."""
@@ -346,11 +347,12 @@ class BagReader:
                     st.damaged_chunks.append((at, _why(exc)))
                     continue
                 st.chunks += 1
-                yield at, rec
-                for r in inner:
+                for r in inner:  # its schemas and channels are known when the chunk comes
                     if isinstance(r, (Schema, Channel)):
                         self._add(r, at)
-                    elif isinstance(r, Message):
+                yield at, rec
+                for r in inner:
+                    if isinstance(r, Message):
                         if r.channel_id in self.channels:
                             yield at, r
                         else:

@@ -16,7 +16,8 @@ The records are the ``mcap`` library's; this module adds what it lacks for rosba
 text and hash, the QoS metadata (parsed back by rosbags' ``parse_qos``), the bag metadata, and
 crash safety: every record goes straight to the OS (no user-space buffer), so a killed
 process loses only the chunk being filled; ``fsync=True`` also syncs the file after every chunk.
-:func:`spindle_sim.io.recover.recover` turns such a file into a complete one.
+:func:`spindle_sim.io.recover.recover` turns such a file into a complete one, copying its
+undamaged chunks whole with :meth:`BagWriter.write_chunk` (``mcap``'s writer cannot).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 from mcap import __version__ as _MCAP_VERSION
+from mcap.data_stream import RecordBuilder
+from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as _McapWriter
 
@@ -358,8 +361,9 @@ class BagWriter:
 
     def add_channel_raw(self, name: str, type_name: str, schema_encoding: str,
                         schema_data: bytes, message_encoding: str,
-                        metadata: Mapping[str, str]) -> int:
-        """Register a channel verbatim (schema text and metadata as found in another file)."""
+                        metadata: Mapping[str, str]) -> tuple[int, int]:
+        """Register a channel verbatim (schema text and metadata as found in another file);
+        returns its (schema id, channel id)."""
         with self._lock:
             self._check_open()
             if name in self._topics:
@@ -379,7 +383,7 @@ class BagWriter:
                 qos = []
             self._topics[name] = _Topic(name, type_name, cid, qos,
                                         meta.get('topic_type_hash', ''), message_encoding)
-            return cid
+            return schema_id, cid
 
     # -- writing
     def write(self, topic: str, data: Any, log_time_ns: int,
@@ -407,6 +411,30 @@ class BagWriter:
                 self._start = log_time
             if self._end is None or log_time > self._end:
                 self._end = log_time
+
+    def write_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
+        """Append ``chunk``, a Chunk record read from another file, unchanged (same bytes), and
+        its message indexes (one per channel, offsets into the uncompressed records). The caller
+        makes sure that it is valid here: its schema and channel ids are this file's, its start
+        and end times its messages'. The chunk being filled is finished first.
+
+        ``mcap``'s Writer (1.6.0, pinned) has no call for this: the records it holds for its
+        next chunk (schemas, channels) are written before the chunk, outside any, and the chunk
+        index and statistics it keeps for the summary are extended, as its ``__finalize_chunk``
+        does for a chunk of its own.
+        """
+        with self._lock:
+            self._check_open()
+            self._chunked(self._mcap.flush)
+            by_id = {t.channel_id: t for t in self._topics.values()}
+            self._chunked(self._append_chunk, chunk, indexes)
+            for i in indexes:
+                by_id[i.channel_id].count += len(i.records)
+                self._count += len(i.records)
+            self._flushed = self._count
+            for t in (chunk.message_start_time, chunk.message_end_time):
+                self._start = t if self._start is None else min(self._start, t)
+                self._end = t if self._end is None else max(self._end, t)
 
     def write_msg(self, topic: str, value: Any, log_time_ns: int | None = None,
                   publish_time_ns: int | None = None) -> None:
@@ -494,6 +522,31 @@ class BagWriter:
         if self._fsync:
             self._guard(self._file.sync)
         return True
+
+    def _append_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
+        w = self._mcap
+        self._file.write(w._Writer__chunk_builder.end())  # no messages: valid outside a chunk
+        start, out = self._file.pos, RecordBuilder()
+        chunk.write(out)
+        length, offsets = out.count, {}
+        for i in indexes:
+            offsets[i.channel_id] = start + out.count
+            i.write(out)
+        self._file.write(out.end())
+        w._Writer__chunk_indices.append(ChunkIndex(
+            chunk_length=length, chunk_start_offset=start, compression=chunk.compression,
+            compressed_size=len(chunk.data), message_end_time=chunk.message_end_time,
+            message_index_length=self._file.pos - start - length,
+            message_index_offsets=offsets, message_start_time=chunk.message_start_time,
+            uncompressed_size=chunk.uncompressed_size))
+        st = w._Writer__statistics
+        st.message_start_time = (min(st.message_start_time, chunk.message_start_time)
+                                 if st.message_count else chunk.message_start_time)
+        st.message_end_time = max(st.message_end_time, chunk.message_end_time)
+        st.chunk_count += 1
+        for i in indexes:
+            st.channel_message_counts[i.channel_id] += len(i.records)
+            st.message_count += len(i.records)
 
     def _write_metadata(self) -> None:
         topics = list(self._topics.values())

@@ -1,18 +1,24 @@
 """Repair an unfinished or damaged MCAP recording (writer killed, disk full, copy cut, bad sector).
 
 :func:`recover` reads the source record by record (``mcap``'s non-seeking reader, through
-:meth:`~spindle_sim.io.mcap_reader.BagReader.records`) and writes every message it can read, with
-the source's schemas and channel metadata verbatim, to a new, complete, indexed file with a fresh
-``rosbag2`` metadata record. As the official ``mcap recover`` does, a damaged chunk (CRC
-mismatch, does not decompress, malformed records inside) is skipped and reading goes on; reading
-stops only where the file is cut off or a record's framing is broken. What was skipped is
-reported: each chunk's offset and reason, and the messages it held per topic (from the message
-index records that follow it, when they are intact). The source is never modified; the output
-appears under its name only once it is complete (written beside it, then renamed).
+:meth:`~spindle_sim.io.mcap_reader.BagReader.records`) and writes what it can read, with the
+source's schemas and channel metadata verbatim, to a new, complete, indexed file with a fresh
+``rosbag2`` metadata record. An undamaged chunk is copied whole, without decoding (the Chunk record
+as read: same compression, CRC and bytes; message indexes made from its records), where that is
+valid: the output's ``compression`` is the chunk's, the output keeps the source's schema and
+channel ids for it, its header matches its records; otherwise (another ``compression``, say) its
+messages are taken out and written again (CDR bytes unchanged), as are those outside chunks. As the
+official ``mcap recover`` does, a damaged chunk (CRC mismatch, does not decompress, malformed
+records inside) is skipped and reading goes on; reading stops only where the file is cut off or a
+record's framing is broken. What was skipped is reported: each chunk's offset and reason, and the
+messages it held per topic (from the message index records that follow it, when they are intact).
+The source is never modified; the output appears under its name only once it is complete (written
+beside it, then renamed).
 
 What this adds to the libraries: ``mcap`` has no recovery in Python (its readers stop at the
-first damaged chunk), and the Go CLI is not obtainable here; the output keeps rosbag2's layout
-(:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the report says what was lost.
+first damaged chunk; its writer cannot take a chunk whole), and the Go CLI is not obtainable
+here; the output keeps rosbag2's layout (:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the
+report says what was lost.
 
 ``mcap_recover_main(argv)`` is the command line (``spindle-sim mcap-recover IN OUT [--force]
 [--json]``): it never replaces an existing OUT without ``--force``, and writes nothing (exit 1)
@@ -24,16 +30,39 @@ from __future__ import annotations
 import argparse
 import errno
 import os
+import struct
 import sys
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 
+from mcap.opcode import Opcode
 from mcap.records import Chunk, Message, MessageIndex
+from mcap.stream_reader import get_chunk_data_stream
 
 from .mcap_reader import BagReader, McapFormatError
 from .mcap_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter, RecordingError
 
 __all__ = ['RecoverResult', 'mcap_recover_main', 'recover']
+
+COMPRESSION_NAMES = {'none': '', 'zstd': 'zstd', 'lz4': 'lz4'}  # as in a Chunk record
+_RECORD, _MESSAGE, _ID = struct.Struct('<BQ'), struct.Struct('<HIQ'), struct.Struct('<H')
+
+
+def _walk(records: bytes) -> tuple[dict[int, MessageIndex], dict[int, set[int]]]:
+    """The message indexes of a chunk's (checked) records as ``mcap``'s writer makes them, and
+    the ids of the schemas and channels defined in it: {Opcode.SCHEMA: ids, CHANNEL: ids}."""
+    index: dict[int, MessageIndex] = {}
+    defined: dict[int, set[int]] = {Opcode.SCHEMA: set(), Opcode.CHANNEL: set()}
+    pos = 0
+    while pos < len(records):
+        op, length = _RECORD.unpack_from(records, pos)
+        if op == Opcode.MESSAGE:
+            cid, _, log_time = _MESSAGE.unpack_from(records, pos + 9)
+            index.setdefault(cid, MessageIndex(cid, [])).records.append((log_time, pos))
+        elif op in defined:
+            defined[op].add(_ID.unpack_from(records, pos + 9)[0])
+        pos += 9 + length
+    return index, defined
 
 
 @dataclass(frozen=True)
@@ -46,6 +75,7 @@ class RecoverResult:
     topics: dict[str, int] = field(default_factory=dict)  # topic -> messages written
     channels: int = 0
     chunks_read: int = 0
+    chunks_copied: int = 0  # of those, written whole (not decoded)
     source_size: int = 0
     source_complete: bool = False
     source_truncated: bool = False
@@ -62,7 +92,8 @@ class RecoverResult:
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str = 'none',
             chunk_size: int = DEFAULT_CHUNK_SIZE, overwrite: bool = False,
             allow_empty: bool = True) -> RecoverResult:
-    """Rewrite ``src`` (complete, cut or damaged) into a complete MCAP at ``dst``.
+    """Rewrite ``src`` (complete, cut or damaged) into a complete MCAP at ``dst``; its chunks
+    are copied whole where the module docstring says, e.g. with ``compression`` theirs.
 
     Raises :class:`~spindle_sim.io.mcap_reader.McapFormatError` (ValueError) for input that is
     not a ROS 2 MCAP file, ``FileExistsError`` if ``dst`` exists (unless ``overwrite``),
@@ -97,41 +128,69 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
                            metadata_file_name=os.path.basename(dst))
         st = reader.status
         try:
-            def topic_of(cid: int) -> str:
-                ch = reader.channels[cid]
-                if ch.topic not in writer.topics:
-                    schema = reader.schemas[ch.schema_id]
-                    writer.add_channel_raw(ch.topic, schema.name, schema.encoding, schema.data,
-                                           ch.message_encoding, ch.metadata)
-                return ch.topic
+            ids: dict[int, tuple[int, int] | None] = {}  # source channel -> (schema, channel) here
+            counts: Counter = Counter()
 
-            counts: dict[str, int] = {}
+            def register() -> None:  # the channels known so far, in the source's order of ids
+                for cid in sorted(reader.channels.keys() - ids.keys()):
+                    ch = reader.channels[cid]
+                    sch = reader.schemas[ch.schema_id]
+                    ids[cid] = None if ch.topic in writer.topics else writer.add_channel_raw(
+                        ch.topic, sch.name, sch.encoding, sch.data, ch.message_encoding,
+                        ch.metadata)
+
+            def copy(chunk: Chunk) -> bool:
+                """Write ``chunk`` whole if that is valid here (its compression, its schema and
+                channel ids the output's, its header true to its records); whether it was."""
+                if chunk.compression != COMPRESSION_NAMES[compression]:
+                    return False
+                register()
+                stream, size = get_chunk_data_stream(chunk)
+                index, defined = _walk(stream.read(size))
+                same = {c for c, i in ids.items() if i == (reader.channels[c].schema_id, c)}
+                times = [t for i in index.values() for t, _ in i.records]
+                if (not times or size != chunk.uncompressed_size
+                        or (min(times), max(times)) != (chunk.message_start_time,
+                                                        chunk.message_end_time)
+                        or not index.keys() | defined[Opcode.CHANNEL] <= same
+                        or not defined[Opcode.SCHEMA] <= {reader.channels[c].schema_id
+                                                          for c in same}):
+                    return False
+                writer.write_chunk(chunk, list(index.values()))
+                for i in index.values():
+                    counts[reader.channels[i.channel_id].topic] += len(i.records)
+                return True
+
             skipped: list[dict] = []
             lost: dict[str, int] | None = None
-            for _, rec in reader.records(skip_damaged=True):
+            copied, whole = None, 0  # offset of the chunk just copied whole, chunks copied
+            for at, rec in reader.records(skip_damaged=True):
                 if len(skipped) < len(st.damaged_chunks):  # a chunk was skipped just now
                     skipped += [{'offset': at, 'reason': why, 'topics': {}}
                                 for at, why in st.damaged_chunks[len(skipped):]]
                     lost = skipped[-1]['topics']
                 elif not isinstance(rec, MessageIndex):
                     lost = None
-                if isinstance(rec, Message):
-                    topic = topic_of(rec.channel_id)
+                if isinstance(rec, Message) and at != copied:
+                    if rec.channel_id not in ids:
+                        register()
+                    topic = reader.channels[rec.channel_id].topic
                     writer.write(topic, rec.data, rec.log_time, rec.publish_time)
-                    counts[topic] = counts.get(topic, 0) + 1
+                    counts[topic] += 1
                 elif isinstance(rec, MessageIndex) and lost is not None and rec.records:
                     ch = reader.channels.get(rec.channel_id)
                     name = ch.topic if ch else f'channel {rec.channel_id}'
                     lost[name] = lost.get(name, 0) + len(rec.records)
                 elif isinstance(rec, Chunk):
                     lost = None
+                    copied = at if copy(rec) else None
+                    whole += copied is not None
             skipped += [{'offset': at, 'reason': why, 'topics': {}}
                         for at, why in st.damaged_chunks[len(skipped):]]
             if not counts and not allow_empty:
                 raise ValueError(f'{src}: nothing to recover: no complete message in the file'
                                  + (f' ({st.reason})' if st.reason else ''))
-            for cid in sorted(reader.channels):
-                topic_of(cid)
+            register()
             writer.close()
             refuse_existing()
             os.replace(tmp, dst)
@@ -147,8 +206,9 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             raise
         lost_total = dict(sum((Counter(s['topics']) for s in skipped), Counter()))
         return RecoverResult(
-            src=src, dst=dst, messages=sum(counts.values()), topics=counts,
-            channels=len(writer.topics), chunks_read=st.chunks, source_size=st.file_size,
+            src=src, dst=dst, messages=sum(counts.values()), topics=dict(counts),
+            channels=len(writer.topics), chunks_read=st.chunks, chunks_copied=whole,
+            source_size=st.file_size,
             source_complete=st.complete and not st.truncated and not skipped,
             source_truncated=st.truncated, stopped_at=st.stopped_at, reason=st.reason,
             skipped_chunks=skipped, skipped_messages=lost_total)
@@ -194,7 +254,8 @@ def mcap_recover_main(argv: list[str] | None = None,
             lost = ', '.join(f'{t} {n}' for t, n in sorted(s['topics'].items())) or 'unknown'
             print(f'  skipped the damaged chunk at byte {s["offset"]} ({s["reason"]}), '
                   f'messages lost: {lost}')
-        print(f'{res.dst}: {res.messages} messages on {res.channels} topics')
+        print(f'{res.dst}: {res.messages} messages on {res.channels} topics, '
+              f'{res.chunks_copied} of {res.chunks_read} chunks copied whole')
         for topic, n in sorted(res.topics.items()):
             print(f'  {topic}: {n}')
     return 0
