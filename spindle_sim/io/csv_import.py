@@ -12,9 +12,12 @@ or volts (V, mV) with ``scale_um_per_v``; time in s, ms, µs, ns.
 ``PointStamped`` topic (one sample per message, x and y), a ``Float64MultiArray`` topic (blocks of
 samples, one or two channels) or the simulator's own ``PointCloud2`` blocks (fields x, y, t).
 
-The numeric body is parsed by ``np.loadtxt``; what this module adds is the rest: detecting the
-delimiter, decimal mark, header row and units of a recorder export, and, when numpy refuses the
-body, finding the first bad line and naming it (numpy gives a row of the body, not a line).
+The numeric body is parsed by ``np.loadtxt``, from the file itself after the header lines;
+what this module adds is the rest: detecting the delimiter, decimal mark, header row and units of
+a recorder export (from the first and last lines), catching blank and ragged rows (numpy skips
+the one and, with ``usecols``, accepts the other) by counting line ends and delimiters, and,
+when numpy refuses the body, finding the first bad line and naming it (numpy gives a row of the
+body, not a line).
 
 Both return a :class:`MeasuredSeries` in SI units. Malformed input raises ``ValueError`` naming
 the file and the line (or message); where the readable part is meaningful (a last line cut off
@@ -44,6 +47,7 @@ _TIME_NAMES = re.compile(r'^(time|t|zeit|sec|seconds|timestamp|time_s)$', re.IGN
 _UNIT_IN_NAME = re.compile(r'^(.*?)\s*[\[(]\s*([^\])]*)\s*[\])]\s*$')
 _DELIMS = (',', ';', '\t')
 _UNIFORM_TOL = 1e-3
+_HEAD = 2000  # lines looked at for the header (all of them only if it is longer)
 
 
 class MeasuredDataWarning(UserWarning):
@@ -111,36 +115,20 @@ def _numeric_row(line: str, delim: str, decimal: str) -> bool:
     return len(f) >= 2 and all(_is_number(x, decimal) for x in f)
 
 
-def _read_text(path: str) -> tuple[str, str]:
-    with open(path, 'rb') as fh:
-        raw = fh.read()
-    for enc in ('utf-8-sig', 'cp932'):
-        try:
-            return raw.decode(enc), enc
-        except UnicodeDecodeError:
-            pass
-    return raw.decode('latin-1'), 'latin-1'
-
-
-def _detect(lines: list[str], delimiter: str | None,
-            decimal: str | None) -> tuple[str, str, int]:
-    """Delimiter, decimal mark and index of the first numeric row (from a sample of rows)."""
-    head = [i for i in range(min(len(lines), 300)) if lines[i].strip()][:60]
-    tail = [i for i in range(len(lines) - 1, max(len(lines) - 300, -1), -1) if lines[i].strip()]
-    sample = head + tail[:40][::-1]
-    cands = [delimiter] if delimiter else list(_DELIMS)
+def _detect(head: list[str], tail: list[str], delimiter: str | None,
+            decimal: str | None) -> tuple[str, str]:
+    """Delimiter and decimal mark: those that make the most numeric rows of a sample of the
+    first and the last lines."""
+    sample = [ln for ln in head if ln.strip()][:60] + [ln for ln in tail if ln.strip()][-40:]
     best = None
-    for d in cands:
-        decs = [decimal] if decimal else (['.', ','] if d != ',' else ['.'])
-        for dec in decs:
-            hits = [i for i in sample if _numeric_row(lines[i], d, dec)]
-            if hits and (best is None or len(hits) > best[0]):
-                best = (len(hits), d, dec, hits[0])
+    for d in [delimiter] if delimiter else _DELIMS:
+        for dec in [decimal] if decimal else (['.', ','] if d != ',' else ['.']):
+            hits = sum(_numeric_row(ln, d, dec) for ln in sample)
+            if hits and (best is None or hits > best[0]):
+                best = (hits, d, dec)
     if best is None:
         raise ValueError('no numeric data rows found (is this a CSV export of samples?)')
-    _, d, dec, _ = best
-    first = next(i for i, ln in enumerate(lines) if ln.strip() and _numeric_row(ln, d, dec))
-    return d, dec, first
+    return best[1], best[2]
 
 
 def _name_and_unit(field: str) -> tuple[str, str | None]:
@@ -189,32 +177,51 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     if delimiter is not None and delimiter not in (',', ';', '\t', ' '):
         raise ValueError(f'delimiter {delimiter!r} is not one of "," ";" "\\t" " "')
     try:
-        text, enc = _read_text(path)
+        with open(path, 'rb') as fh:
+            raw = fh.read()
     except OSError as exc:
         raise OSError(exc.errno, f'cannot read the measured data: {exc.strerror}', path) from exc
-    # (split on \n, faster than splitlines; CRLF leaves a \r that stripping removes)
-    lines = text.split('\n') if '\n' in text else text.splitlines()
-    if lines and not lines[-1]:
+    for enc in ('utf-8-sig', 'cp932', 'latin-1'):
+        try:
+            text = raw.decode(enc)
+            break
+        except UnicodeDecodeError:
+            pass
+    if '\n' not in text:
+        text = text.replace('\r', '\n')  # the line ends of old Macs
+        raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
+    octets = np.frombuffer(raw, np.uint8)
+    nlines = int(np.count_nonzero(octets == 10)) + (not text.endswith('\n'))
+
+    def all_lines() -> list[str]:  # (split on \n; CRLF leaves a \r that stripping removes)
+        out = text.split('\n')
+        return out[:-1] if not out[-1] else out
+    lines = text.split('\n', _HEAD)  # the first lines: the header is among them
+    if len(lines) > _HEAD or not lines[-1]:
         lines.pop()
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
         notes.append(f'text decoded as {enc}')
     try:
-        delim, dec, first_data = _detect(lines, delimiter, decimal)
+        tail = lines[-300:] if len(lines) < _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
+        delim, dec = _detect(lines[:300], tail, delimiter, decimal)
     except ValueError as exc:
         raise ValueError(f'{path}: {exc}') from None
-    if header_row is not None:
-        if not 1 <= header_row <= len(lines):
-            raise ValueError(f'{path}: header_row {header_row} is outside the file '
-                             f'(1..{len(lines)})')
-        hdr_idx: int | None = header_row - 1
-        first_data = next((i for i in range(hdr_idx + 1, len(lines))
-                           if _numeric_row(lines[i], delim, dec)), None)
-        if first_data is None:
-            raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
-    else:
-        hdr_idx = next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None)
+    if header_row is not None and not 1 <= header_row <= nlines:
+        raise ValueError(f'{path}: header_row {header_row} is outside the file (1..{nlines})')
+
+    def numeric_from(i: int) -> int | None:
+        return next((k for k in range(i, len(lines)) if _numeric_row(lines[k], delim, dec)),
+                    None)
+    first_data = numeric_from(header_row or 0)
+    if first_data is None and len(lines) >= _HEAD:  # a header longer than the lines read
+        lines = all_lines()
+        first_data = numeric_from(header_row or 0)
+    if first_data is None:
+        raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
+    hdr_idx = (header_row - 1 if header_row is not None else
+               next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None))
     ncols = len(_split(lines[first_data], delim, True))
     units_row: list[str] | None = None
     names: list[str]
@@ -309,46 +316,59 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         notes.append('delimiter ' + {';': 'semicolon', '\t': 'tab', ' ': 'space'}[delim]
                      + (', decimal comma' if dec == ',' else ''))
 
-    # -- rows: numpy parses the body; only a file that fails is looked at line by line
+    # -- rows: numpy parses the body, from the file itself unless it has a decimal comma; only
+    # a body with blank, ragged or bad rows is looked at line by line
     want = [ti] + cols
-    body = lines[first_data:]
-    width = body[0].count(delim)
-    in_body = text.count(delim) - sum(ln.count(delim) for ln in lines[:first_data])
-    row_line = None  # line index of each body row, when blank lines are left out
-    if not all(body) or delim == ' ' or in_body != width * len(body):
-        row_line = [i for i, ln in enumerate(body, start=first_data) if ln.strip()]
-        body = [lines[i] for i in row_line]
-    # (with a decimal comma the delimiter is ';' or a tab)
-    text_rows = '\n'.join(body).replace(',', '.').split('\n') if dec == ',' else body
+    start, nrows = 0, nlines - first_data  # start: the body's first byte
+    for _ in range(first_data):
+        start = raw.index(b'\n', start) + 1
+    even = delim != ' ' and (int(np.count_nonzero(octets[start:] == ord(delim)))
+                             == lines[first_data].count(delim) * nrows)
+    body = row_line = defect = None  # body: the rows' lines; row_line: their line indexes
+
+    def parse(rows: Any, **kw: Any) -> np.ndarray:
+        return np.loadtxt(rows, delimiter=None if delim == ' ' else delim, usecols=want,
+                          comments=None, quotechar='"', dtype=np.float64, ndmin=2, **kw)
+    arr = None
+    if even and dec == '.':
+        try:
+            arr = parse(path, skiprows=first_data, encoding=enc)
+        except ValueError:
+            pass
+    if arr is None or len(arr) != nrows:  # (blank lines are left out by numpy)
+        body = all_lines()[first_data:]
+        if not even or not all(body):
+            row_line = [i for i, ln in enumerate(body, start=first_data) if ln.strip()]
+            body = [body[i - first_data] for i in row_line]
+        # (with a decimal comma the delimiter is ';' or a tab)
+        text_rows = '\n'.join(body).replace(',', '.').split('\n') if dec == ',' else body
+
+        def first_bad() -> tuple[int, str] | None:
+            for k, ln in enumerate(text_rows):
+                f = _split(ln, delim)
+                if len(f) != ncols and len(_split(ln, delim, True)) != ncols:
+                    return k, f'ragged row: {len(f)} fields, the data has {ncols}'
+                j = next((j for j in want if not _is_number(f[j])), None)
+                if j is not None:
+                    return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
+            return None
+        defect = first_bad() if row_line is not None else None  # (ragged rows parse with usecols)
+        try:
+            arr = parse(text_rows[:len(body) if defect is None else defect[0]])
+        except ValueError as exc:
+            defect = first_bad()
+            if defect is None:
+                raise ValueError(f'{path}:{first_data + 1}: the rows do not parse: {exc}'
+                                 ) from None
+            arr = parse(text_rows[:defect[0]])
 
     def line_of(k: int) -> int:
         return (first_data + k if row_line is None else row_line[k]) + 1
-
-    def first_bad() -> tuple[int, str] | None:
-        for k, ln in enumerate(text_rows):
-            f = _split(ln, delim)
-            if len(f) != ncols and len(_split(ln, delim, True)) != ncols:
-                return k, f'ragged row: {len(f)} fields, the data has {ncols}'
-            j = next((j for j in want if not _is_number(f[j])), None)
-            if j is not None:
-                return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
-        return None
-
-    def parse(end: int) -> np.ndarray:
-        return np.loadtxt(text_rows[:end], delimiter=None if delim == ' ' else delim,
-                          usecols=want, comments=None, quotechar='"', dtype=np.float64, ndmin=2)
-    defect = first_bad() if row_line is not None else None  # (ragged rows parse with usecols)
-    try:
-        arr = parse(len(body) if defect is None else defect[0])
-    except ValueError as exc:
-        defect = first_bad()
-        if defect is None:
-            raise ValueError(f'{path}:{line_of(0)}: the rows do not parse: {exc}') from None
-        arr = parse(defect[0])
     finite = np.isfinite(arr)
     if not finite.all():
         k = int(np.flatnonzero(~finite.all(axis=1))[0])
         j = want[int(np.flatnonzero(~finite[k])[0])]
+        body = body or all_lines()[first_data:]
         defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a finite number')
         arr = arr[:k]
     if defect is not None:
@@ -369,7 +389,7 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         msg = (f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})')
         if on_error == 'truncate':
             warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
-            arr, t, dt = arr[:j], t[:j], dt[:j - 1]
+            arr, t = arr[:j], t[:j]
             if j < 2:
                 raise ValueError(f'{path}:{line_of(j)}: {msg}')
         else:
