@@ -777,23 +777,26 @@ def test_recovery_copies_undamaged_chunks_byte_identical(tmp_path, messages, com
 
 
 def test_recovery_rewrites_chunks_it_cannot_copy(tmp_path):
-    """A chunk whose channel ids the output cannot keep (a second channel on a topic is merged
-    into the first) is decoded and rewritten; every message is kept."""
+    """Once the output cannot keep the source's channel ids (here a second channel on a topic,
+    merged into the first), chunks are taken apart and rewritten; every message is kept."""
     path = tmp_path / 'two.mcap'
     text = msgdefs.message_definition('rosgraph_msgs/msg/Clock').encode()
     with open(path, 'wb') as f:
         w = PlainMcapWriter(f, chunk_size=200, compression=CompressionType.NONE)
         w.start(profile='ros2')
         sid = w.register_schema('rosgraph_msgs/msg/Clock', 'ros2msg', text)
-        a, b, c = (w.register_channel(t, 'cdr', sid) for t in ('/a', '/a', '/c'))
+        chans = [w.register_channel('/a', 'cdr', sid)]
         for k in range(30):
+            if k == 15:  # after some chunks
+                chans += [w.register_channel(t, 'cdr', sid) for t in ('/a', '/c')]
             t = 1000 + k
             msg = cdr.encode(None, cdr.Clock(cdr.Time.from_ns(t)))
-            w.add_message((a, b, c)[k // 10] if k % 3 else a, t, msg, t)
+            w.add_message(chans[k % len(chans)], t, msg, t)
         w.finish()
     out = tmp_path / 'out.mcap'
     res = recover(path, out)
-    assert res.messages == 30 and res.topics == {'/a': 23, '/c': 7}
+    assert res.messages == 30 and res.topics == {'/a': 25, '/c': 5}
+    assert 0 < res.chunks_copied < res.chunks_read
     with AnyReader([out]) as ar:
         assert sorted(t for _, t, _ in ar.messages()) == list(range(1000, 1030))
 

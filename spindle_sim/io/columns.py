@@ -9,6 +9,7 @@ each column streamed to a temporary ``.npy`` beside the file and stored into the
 
 from __future__ import annotations
 
+import contextlib
 import os
 import zipfile
 from pathlib import Path
@@ -90,10 +91,8 @@ class ColumnWriter:
         for f in files:
             f.close()
         for p in (self._cols if self.path.suffix == '.npz' else []) + [self._tmp]:
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 os.unlink(p)
-            except FileNotFoundError:
-                pass
 
 
 __all__ = ['ColumnWriter', 'ENDINGS']

@@ -27,6 +27,7 @@ so (in ``notes`` and as a :class:`MeasuredDataWarning`).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import warnings
@@ -223,15 +224,13 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     hdr_idx = (header_row - 1 if header_row is not None else
                next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None))
     ncols = len(_split(lines[first_data], delim, True))
-    units_row: list[str] | None = None
-    names: list[str]
-    hdr_units: list[str | None]
+    names: list[str] = []
+    hdr_units: list[str | None] = []
     if hdr_idx is None:
-        names = [f'column{i}' for i in range(ncols)]
-        hdr_units = [None] * ncols
         notes.append('no header row: columns taken by position')
     else:
         fields = _split(lines[hdr_idx], delim, True)
+        units_row: list[str] = []
         # A row of bare units between the names and the data ("s;um;um")?
         if fields and all(_is_unit(f) or f == '' for f in fields) and any(fields):
             above = next((i for i in range(hdr_idx - 1, -1, -1) if lines[i].strip()), None)
@@ -239,20 +238,14 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
                 units_row = [f.strip('[]() ') for f in fields]
                 hdr_idx = above
                 fields = _split(lines[hdr_idx], delim, True)
-        parsed = [_name_and_unit(f) for f in fields]
-        names = [p[0] or f'column{i}' for i, p in enumerate(parsed)]
-        hdr_units = [p[1] for p in parsed]
-        if units_row is not None:
-            hdr_units = [units_row[i] if i < len(units_row) and units_row[i] else hdr_units[i]
-                         for i in range(len(names))]
-        if len(names) < ncols:
-            names += [f'column{i}' for i in range(len(names), ncols)]
-            hdr_units += [None] * (ncols - len(hdr_units))
+        for i, f in enumerate(fields):
+            name, u = _name_and_unit(f)
+            names.append(name or f'column{i}')
+            hdr_units.append(units_row[i] if i < len(units_row) and units_row[i] else u)
         notes.append(f'header row at line {hdr_idx + 1}')
-    hdr_line = (hdr_idx + 1) if hdr_idx is not None else first_data + 1
-    where_hdr = f'{path}:{hdr_line}: '
-    if len(names) > ncols:
-        names, hdr_units = names[:ncols], hdr_units[:ncols]
+    names = (names + [f'column{i}' for i in range(len(names), ncols)])[:ncols]
+    hdr_units = (hdr_units + [None] * ncols)[:ncols]
+    where_hdr = f'{path}:{(first_data if hdr_idx is None else hdr_idx) + 1}: '
 
     # -- columns
     if time_column is not None:
@@ -269,15 +262,14 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         if y_column is not None:
             raise ValueError(f'{where_hdr}y_column given without x_column')
 
-        def displacement_like(i: int) -> bool:
-            u = hdr_units[i]
-            if u is None:
-                return unit is not None or hdr_idx is None
-            return _norm_unit(u) in _LENGTH or _norm_unit(u) in _VOLT
-        cands = [i for i in range(len(names)) if i != ti and displacement_like(i)]
-        for i in range(len(names)):
-            u = hdr_units[i]
-            if i != ti and u is not None and not _is_unit(u):
+        cands = []  # the columns of a length or voltage unit (no unit: if given or no header)
+        for i, u in enumerate(hdr_units):
+            if i == ti:
+                continue
+            if (unit is not None or hdr_idx is None) if u is None else (
+                    _norm_unit(u) in _LENGTH or _norm_unit(u) in _VOLT):
+                cands.append(i)
+            elif u is not None and not _is_unit(u):
                 warns.append(f'column {names[i]!r} has unit {u!r}, not a known displacement '
                              'unit: not used')
         if not cands:
@@ -331,10 +323,8 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
                           comments=None, quotechar='"', dtype=np.float64, ndmin=2, **kw)
     arr = None
     if even and dec == '.':
-        try:
+        with contextlib.suppress(ValueError):
             arr = parse(path, skiprows=first_data, encoding=enc)
-        except ValueError:
-            pass
     if arr is None or len(arr) != nrows:  # (blank lines are left out by numpy)
         body = all_lines()[first_data:]
         if not even or not all(body):
@@ -382,18 +372,14 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     if len(arr) < 2:
         raise ValueError(f'{path}: fewer than 2 usable samples')
     t = arr[:, 0] * tfac
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0)
+    bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         j = int(bad[0]) + 1
-        msg = (f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})')
-        if on_error == 'truncate':
-            warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
-            arr, t = arr[:j], t[:j]
-            if j < 2:
-                raise ValueError(f'{path}:{line_of(j)}: {msg}')
-        else:
+        msg = f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})'
+        if on_error != 'truncate' or j < 2:
             raise ValueError(f'{path}:{line_of(j)}: {msg}')
+        warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
+        arr, t = arr[:j], t[:j]
     x = arr[:, 1] * factors[0]
     y = arr[:, 2] * factors[1] if len(cols) > 1 else None
     return _finish(t, x, y, path, notes, warns)
@@ -453,62 +439,46 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
                                  f'measurable type ({", ".join(cands) or "none"}); give topic= '
                                  f'(types read: {", ".join(_MCAP_TYPES)})')
             topic = cands[0]
-        ts: list[Any] = []
+        ts: list[Any] = []  # the sample times (s) of each message, or else
+        blocks: list[tuple[int, int]] = []  # the time (ns) and length of each block
         xs: list[Any] = []
         ys: list[Any] = []
-        block_times: list[int] = []
-        block_len: list[int] = []
         mtype = None
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', TruncatedMcapWarning)
             for k, m in enumerate(reader.messages(topic)):
-                mtype = m.type
-                v = m.value
+                mtype, v, t = m.type, m.value, None
                 where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
                 if m.type not in _MCAP_TYPES:
                     raise ValueError(f'{path}: topic {topic} is {m.type}, not one of '
                                      f'{", ".join(_MCAP_TYPES)}')
                 if m.type in _MCAP_TYPES[:2]:
                     p = v.vector if m.type.endswith('Vector3Stamped') else v.point
-                    stamp = v.header.stamp.to_ns()
-                    ts.append(stamp if stamp else m.log_time)
-                    xs.append(p.x)
-                    ys.append(p.y)
+                    t, x, y = [(v.header.stamp.to_ns() or m.log_time) * 1e-9], [p.x], [p.y]
                 elif m.type == 'sensor_msgs/msg/PointCloud2':
                     f = cdr.cloud_arrays(v)
                     if 'x' not in f:
                         raise ValueError(f'{where}PointCloud2 without an x field')
-                    n = f['x'].size
+                    x, y, stamp = f['x'], f.get('y'), v.header.stamp.to_ns()
                     if 't' in f:
-                        ts.append(v.header.stamp.to_ns() * 1e-9 + f['t'])
-                    else:
-                        block_times.append(v.header.stamp.to_ns() or m.log_time)
-                        block_len.append(n)
-                    xs.append(f['x'])
-                    ys.append(f['y'] if 'y' in f else None)
+                        t = stamp * 1e-9 + f['t']
+                    blocks.append((stamp or m.log_time, x.size))
                 else:
                     x, y = _array_block(v, where)
-                    block_times.append(m.log_time)
-                    block_len.append(x.size)
-                    xs.append(x)
-                    ys.append(y)
+                    blocks.append((m.log_time, x.size))
+                if t is not None:
+                    ts.append(t)
+                xs.append(x)
+                ys.append(y)
         st = reader.status
         if st.truncated:
             warns.append(f'incomplete MCAP, read up to byte {st.stopped_at} of {st.file_size} '
                          f'({st.reason})')
     if not xs:
         raise ValueError(f'{path}: topic {topic} has no messages')
-    if mtype in _MCAP_TYPES[:2]:
-        t = np.asarray(ts, dtype=np.float64) * 1e-9
-        x = np.asarray(xs, dtype=np.float64)
-        y = np.asarray(ys, dtype=np.float64)
-    else:
-        x = np.concatenate(xs)
-        y = None if any(a is None for a in ys) else np.concatenate(ys)
-        if ts:
-            t = np.concatenate(ts)
-        else:
-            t = _block_time(np.asarray(block_times), np.asarray(block_len), sample_rate, path)
+    x = np.concatenate(xs)
+    y = None if any(a is None for a in ys) else np.concatenate(ys)
+    t = np.concatenate(ts) if ts else _block_time(np.asarray(blocks), sample_rate, path)
     if t.size < 2:
         raise ValueError(f'{path}: topic {topic} has fewer than 2 samples')
     for name, a in (('x', x), ('y', y)):
@@ -543,8 +513,8 @@ def _array_block(v: Any, where: str) -> tuple[np.ndarray, np.ndarray | None]:
                      '[samples], [samples, 1|2] or [1|2, samples]')
 
 
-def _block_time(times: np.ndarray, lens: np.ndarray, rate: float | None,
-                path: str) -> np.ndarray:
+def _block_time(blocks: np.ndarray, rate: float | None, path: str) -> np.ndarray:
+    times, lens = blocks[:, 0], blocks[:, 1]
     if rate is None:
         if times.size < 2:
             raise ValueError(f'{path}: one block only: give sample_rate=')

@@ -114,8 +114,7 @@ class BagReader:
             self.schemas: dict[int, Schema] = {}
             self.channels: dict[int, Channel] = {}
             self.metadata: list[tuple[str, dict[str, str]]] = []
-            self.profile = self.library = ''
-            self.statistics: dict[str, Any] | None = None
+            self.statistics: Statistics | None = None  # the summary's, if used
             self._summary = None
             self._readable = True
             self._decoders: dict[int, Callable[[Any], Any]] = {}
@@ -157,9 +156,8 @@ class BagReader:
             return self._truncate(8, 'the header record is cut off')
         if not isinstance(header, Header):
             raise self._error(8, f'expected the MCAP header record, found {type(header).__name__}')
-        self.profile, self.library = header.profile, header.library
-        if self.profile != 'ros2':
-            raise self._error(8, f'profile is {self.profile!r}, not ros2 (not a ROS 2 bag)')
+        if header.profile != 'ros2':
+            raise self._error(8, f'profile is {header.profile!r}, not ros2 (not a ROS 2 bag)')
         footer = self._footer()
         if footer is None:
             return
@@ -174,18 +172,11 @@ class BagReader:
             self.status.complete = False
             return self.status.notes.append(f'summary unreadable ({_why(exc)}): scanned')
         stats = summary.statistics
-        if not summary.chunk_indexes and stats is not None and stats.message_count:
-            return self.status.notes.append('messages outside chunks: scanned')
         for s in summary.schemas.values():
             self._add(s, footer.summary_start)
         for c in summary.channels.values():
             self._add(c, footer.summary_start)
-        self.metadata = metadata
-        if stats is not None:
-            self.statistics = {'message_count': stats.message_count,
-                               'chunk_count': stats.chunk_count,
-                               'message_start_time': stats.message_start_time,
-                               'message_end_time': stats.message_end_time}
+        self.metadata, self.statistics = metadata, stats
         self._reader, self._summary = reader, summary
         self.status.used_summary = True
 

@@ -22,6 +22,7 @@ undamaged chunks whole with :meth:`BagWriter.write_chunk` (``mcap``'s writer can
 
 from __future__ import annotations
 
+import contextlib
 import errno as _errno
 import os
 import threading
@@ -250,6 +251,10 @@ class BagWriter:
     Errors writing the file raise :class:`RecordingError` (an ``OSError`` naming the file);
     the writer then refuses further writes, and :meth:`close` only releases the file.
     Calls are serialised by a lock, so several executor threads may share one writer.
+
+    Read-only attributes: ``message_count`` (messages accepted), ``flushed_count`` (those in
+    finished chunks: what a crash now would keep), ``chunk_count``, ``closed`` and ``error``
+    (what stopped the recording, or None).
     """
 
     def __init__(self, path: str | os.PathLike, compression: str = 'none',
@@ -273,14 +278,12 @@ class BagWriter:
         self._file_name = metadata_file_name or os.path.basename(self.path)
         self._lock = threading.Lock()
         self._topics: dict[str, _Topic] = {}
-        self._schemas: dict[str, int] = {}
-        self._count = 0
-        self._flushed = 0
-        self._chunks = 0
+        self._schemas: dict[tuple[str, str, bytes], int] = {}
+        self.message_count = self.flushed_count = self.chunk_count = 0
         self._start: int | None = None
         self._end: int | None = None
-        self._error: BaseException | None = None
-        self._closed = False
+        self.error: BaseException | None = None
+        self.closed = False
         self._file = _DirectFile(self.path, overwrite)
         try:
             self._mcap = _McapWriter(self._file, chunk_size=chunk_size,
@@ -290,34 +293,10 @@ class BagWriter:
             self._mcap.start(profile='ros2', library=library)
             self._write_metadata()
         except BaseException as exc:
-            self._error = exc
-            self._closed = True
+            self.error = exc
+            self.closed = True
             self._close_file_quietly()
             raise
-
-    # -- information
-    @property
-    def message_count(self) -> int:
-        """Messages accepted so far."""
-        return self._count
-
-    @property
-    def flushed_count(self) -> int:
-        """Messages already in the file (in finished chunks): what a crash now would keep."""
-        return self._flushed
-
-    @property
-    def chunk_count(self) -> int:
-        return self._chunks
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    @property
-    def error(self) -> BaseException | None:
-        """The error that stopped the recording, if any."""
-        return self._error
 
     @property
     def topics(self) -> dict[str, str]:
@@ -348,16 +327,9 @@ class BagWriter:
                                      f', not {full}')
                 return self._topics[name].channel_id
             hsh = type_description_hash or type_hash(full, self._prefixes)
-            schema_id = self._schemas.get(full)
-            if schema_id is None:
-                text = message_definition(full, self._prefixes)
-                schema_id = self._guard(self._mcap.register_schema, full, 'ros2msg',
-                                        text.encode('utf-8'))
-                self._schemas[full] = schema_id
             meta = {'offered_qos_profiles': offered_qos_yaml(profiles), 'topic_type_hash': hsh}
-            cid = self._guard(self._mcap.register_channel, name, 'cdr', schema_id, meta)
-            self._topics[name] = _Topic(name, full, cid, profiles, hsh)
-            return cid
+            return self._register(_Topic(name, full, 0, profiles, hsh), 'ros2msg',
+                                  message_definition(full, self._prefixes).encode(), meta)[1]
 
     def add_channel_raw(self, name: str, type_name: str, schema_encoding: str,
                         schema_data: bytes, message_encoding: str,
@@ -368,22 +340,26 @@ class BagWriter:
             self._check_open()
             if name in self._topics:
                 raise ValueError(f'topic {name} is already registered')
-            key = f'{schema_encoding}\0{type_name}\0{bytes(schema_data).hex()}'
-            schema_id = self._schemas.get(key)
-            if schema_id is None:
-                schema_id = self._guard(self._mcap.register_schema, type_name, schema_encoding,
-                                        bytes(schema_data))
-                self._schemas[key] = schema_id
             meta = {str(k): str(v) for k, v in metadata.items()}
-            cid = self._guard(self._mcap.register_channel, name, message_encoding, schema_id,
-                              meta)
             try:
                 qos = qos_from_yaml(meta.get('offered_qos_profiles', ''))
             except ValueError:
                 qos = []
-            self._topics[name] = _Topic(name, type_name, cid, qos,
-                                        meta.get('topic_type_hash', ''), message_encoding)
-            return schema_id, cid
+            topic = _Topic(name, type_name, 0, qos, meta.get('topic_type_hash', ''),
+                           message_encoding)
+            return self._register(topic, schema_encoding, bytes(schema_data), meta)
+
+    def _register(self, t: _Topic, schema_encoding: str, schema_data: bytes,
+                  meta: dict[str, str]) -> tuple[int, int]:
+        """The schema (once for each text) and the channel of ``t``; (schema id, channel id)."""
+        key = (schema_encoding, t.type, schema_data)
+        if key not in self._schemas:
+            self._schemas[key] = self._guard(self._mcap.register_schema, t.type,
+                                             schema_encoding, schema_data)
+        t.channel_id = self._guard(self._mcap.register_channel, t.name, t.serialization_format,
+                                   self._schemas[key], meta)
+        self._topics[t.name] = t
+        return self._schemas[key], t.channel_id
 
     # -- writing
     def write(self, topic: str, data: Any, log_time_ns: int,
@@ -404,37 +380,24 @@ class BagWriter:
             chunk = self._chunked(self._mcap.add_message, t.channel_id, log_time, data, pub_time,
                                   0)
             t.count += 1
-            self._count += 1
+            self.message_count += 1
             if chunk:
-                self._flushed = self._count
-            if self._start is None or log_time < self._start:
-                self._start = log_time
-            if self._end is None or log_time > self._end:
-                self._end = log_time
+                self.flushed_count = self.message_count
+            self._span(log_time, log_time)
 
     def write_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
-        """Append ``chunk``, a Chunk record read from another file, unchanged (same bytes), and
-        its message indexes (one per channel, offsets into the uncompressed records). The caller
-        makes sure that it is valid here: its schema and channel ids are this file's, its start
-        and end times its messages'. The chunk being filled is finished first.
-
-        ``mcap``'s Writer (1.6.0, pinned) has no call for this: the records it holds for its
-        next chunk (schemas, channels) are written before the chunk, outside any, and the chunk
-        index and statistics it keeps for the summary are extended, as its ``__finalize_chunk``
-        does for a chunk of its own.
+        """Append ``chunk``, a Chunk record read from another file, as it is (same bytes), with
+        its message indexes (offsets into its records), after the chunk being filled. The caller
+        checks that this is valid: its schema and channel ids are this file's, its times its
+        messages'. (``mcap``'s Writer, 1.6.0 pinned, has no call for it: the schemas and channels
+        it holds for its next chunk go first, outside any, and its chunk index and statistics
+        are extended as its ``__finalize_chunk`` does.)
         """
         with self._lock:
             self._check_open()
             self._chunked(self._mcap.flush)
-            by_id = {t.channel_id: t for t in self._topics.values()}
             self._chunked(self._append_chunk, chunk, indexes)
-            for i in indexes:
-                by_id[i.channel_id].count += len(i.records)
-                self._count += len(i.records)
-            self._flushed = self._count
-            for t in (chunk.message_start_time, chunk.message_end_time):
-                self._start = t if self._start is None else min(self._start, t)
-                self._end = t if self._end is None else max(self._end, t)
+            self._span(chunk.message_start_time, chunk.message_end_time)
 
     def write_msg(self, topic: str, value: Any, log_time_ns: int | None = None,
                   publish_time_ns: int | None = None) -> None:
@@ -470,10 +433,10 @@ class BagWriter:
         releases the file (which :func:`~spindle_sim.io.recover.recover` can repair).
         """
         with self._lock:
-            if self._closed:
+            if self.closed:
                 return
-            self._closed = True
-            if self._error is not None:
+            self.closed = True
+            if self.error is not None:
                 return self._close_file_quietly()
             self._chunked(self._mcap.flush)
             self._guard(self._write_metadata)
@@ -494,18 +457,18 @@ class BagWriter:
 
     # -- internals
     def _check_open(self) -> None:
-        if self._error is not None:
-            raise RecordingError(getattr(self._error, 'errno', None) or _errno.EIO,
-                                 f'the recording stopped after an earlier error ({self._error})',
+        if self.error is not None:
+            raise RecordingError(getattr(self.error, 'errno', None) or _errno.EIO,
+                                 f'the recording stopped after an earlier error ({self.error})',
                                  self.path)
-        if self._closed:
+        if self.closed:
             raise ValueError(f'{self.path}: the recording is closed')
 
     def _guard(self, fn, *args):
         try:
             return fn(*args)
         except BaseException as exc:
-            self._error = exc
+            self.error = exc
             self._close_file_quietly()
             if isinstance(exc, OSError) and not isinstance(exc, RecordingError):
                 raise RecordingError(exc.errno, str(exc), self.path) from exc
@@ -517,8 +480,8 @@ class BagWriter:
         self._guard(fn, *args)
         if self._file.pos == before:
             return False
-        self._chunks += 1
-        self._flushed = self._count
+        self.chunk_count += 1
+        self.flushed_count = self.message_count
         if self._fsync:
             self._guard(self._file.sync)
         return True
@@ -544,18 +507,22 @@ class BagWriter:
                                  if st.message_count else chunk.message_start_time)
         st.message_end_time = max(st.message_end_time, chunk.message_end_time)
         st.chunk_count += 1
+        by_id = {t.channel_id: t for t in self._topics.values()}
         for i in indexes:
+            by_id[i.channel_id].count += len(i.records)
             st.channel_message_counts[i.channel_id] += len(i.records)
             st.message_count += len(i.records)
+            self.message_count += len(i.records)
+
+    def _span(self, start: int, end: int) -> None:
+        self._start = start if self._start is None else min(self._start, start)
+        self._end = end if self._end is None else max(self._end, end)
 
     def _write_metadata(self) -> None:
-        topics = list(self._topics.values())
-        meta = bag_metadata(self._file_name, topics, self._count, self._start,
-                            self._end, self._custom, self._ros_distro)
+        meta = bag_metadata(self._file_name, list(self._topics.values()), self.message_count,
+                            self._start, self._end, self._custom, self._ros_distro)
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(meta)})
 
     def _close_file_quietly(self) -> None:
-        try:
+        with contextlib.suppress(OSError):
             self._file.close()
-        except OSError:
-            pass

@@ -28,6 +28,7 @@ when there is nothing to recover.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
 import struct
@@ -39,30 +40,27 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import get_chunk_data_stream
 
-from .mcap_reader import BagReader, McapFormatError
-from .mcap_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter, RecordingError
+from .mcap_reader import BagReader
+from .mcap_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 
 __all__ = ['RecoverResult', 'mcap_recover_main', 'recover']
 
-COMPRESSION_NAMES = {'none': '', 'zstd': 'zstd', 'lz4': 'lz4'}  # as in a Chunk record
-_RECORD, _MESSAGE, _ID = struct.Struct('<BQ'), struct.Struct('<HIQ'), struct.Struct('<H')
+_RECORD, _MESSAGE = struct.Struct('<BQ'), struct.Struct('<HIQ')
 
 
-def _walk(records: bytes) -> tuple[dict[int, MessageIndex], dict[int, set[int]]]:
-    """The message indexes of a chunk's (checked) records as ``mcap``'s writer makes them, and
-    the ids of the schemas and channels defined in it: {Opcode.SCHEMA: ids, CHANNEL: ids}."""
+def _message_indexes(records: bytes) -> tuple[dict[int, MessageIndex], bool]:
+    """The message indexes of a chunk's (checked) records, as ``mcap``'s writer makes them, and
+    whether it defines schemas or channels."""
     index: dict[int, MessageIndex] = {}
-    defined: dict[int, set[int]] = {Opcode.SCHEMA: set(), Opcode.CHANNEL: set()}
-    pos = 0
+    pos, defines = 0, False
     while pos < len(records):
         op, length = _RECORD.unpack_from(records, pos)
         if op == Opcode.MESSAGE:
             cid, _, log_time = _MESSAGE.unpack_from(records, pos + 9)
             index.setdefault(cid, MessageIndex(cid, [])).records.append((log_time, pos))
-        elif op in defined:
-            defined[op].add(_ID.unpack_from(records, pos + 9)[0])
+        defines |= op in (Opcode.SCHEMA, Opcode.CHANNEL)
         pos += 9 + length
-    return index, defined
+    return index, defines
 
 
 @dataclass(frozen=True)
@@ -109,8 +107,6 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
         if not overwrite and os.path.lexists(dst):
             raise FileExistsError(errno.EEXIST, 'the output exists (--force replaces it)', dst)
     refuse_existing()
-    if compression not in COMPRESSIONS:
-        raise ValueError(f'compression {compression!r} is not one of {", ".join(COMPRESSIONS)}')
     tmp = os.path.join(os.path.dirname(os.path.abspath(dst)),
                        f'.{os.path.basename(dst)}.recovering-{os.getpid()}')
     with BagReader(src) as reader:
@@ -140,21 +136,20 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
                         ch.metadata)
 
             def copy(chunk: Chunk) -> bool:
-                """Write ``chunk`` whole if that is valid here (its compression, its schema and
-                channel ids the output's, its header true to its records); whether it was."""
-                if chunk.compression != COMPRESSION_NAMES[compression]:
+                """Write ``chunk`` whole if that is valid here (its compression, its header true
+                to its records, the source's ids kept for its channels, for all if it defines
+                schemas or channels); whether it was."""
+                if chunk.compression != {'none': ''}.get(compression, compression):
                     return False
-                register()
+                register()  # (with those defined in the chunk)
                 stream, size = get_chunk_data_stream(chunk)
-                index, defined = _walk(stream.read(size))
-                same = {c for c, i in ids.items() if i == (reader.channels[c].schema_id, c)}
+                index, defines = _message_indexes(stream.read(size))
+                kept = {c for c, i in ids.items() if i == (reader.channels[c].schema_id, c)}
                 times = [t for i in index.values() for t, _ in i.records]
-                if (not times or size != chunk.uncompressed_size
+                if (not times or size != chunk.uncompressed_size or not index.keys() <= kept
+                        or (defines and len(kept) < len(ids))
                         or (min(times), max(times)) != (chunk.message_start_time,
-                                                        chunk.message_end_time)
-                        or not index.keys() | defined[Opcode.CHANNEL] <= same
-                        or not defined[Opcode.SCHEMA] <= {reader.channels[c].schema_id
-                                                          for c in same}):
+                                                        chunk.message_end_time)):
                     return False
                 writer.write_chunk(chunk, list(index.values()))
                 for i in index.values():
@@ -195,14 +190,10 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             refuse_existing()
             os.replace(tmp, dst)
         except BaseException:
-            try:
+            with contextlib.suppress(Exception):  # the original error matters, not this one
                 writer.close()
-            except Exception:  # the original error matters, not this one
-                pass
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(tmp)
-            except OSError:
-                pass
             raise
         lost_total = dict(sum((Counter(s['topics']) for s in skipped), Counter()))
         return RecoverResult(
@@ -241,7 +232,7 @@ def mcap_recover_main(argv: list[str] | None = None,
     try:
         res = recover(args.input, args.output, compression=args.compression,
                       overwrite=args.force, allow_empty=False)
-    except (McapFormatError, RecordingError, ValueError, OSError) as exc:
+    except (ValueError, OSError) as exc:  # McapFormatError, RecordingError among them
         print(f'{prog}: error: {error_text(exc)}', file=sys.stderr)
         return 1
     if args.json:

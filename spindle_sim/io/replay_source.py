@@ -16,7 +16,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ..interface import TOPIC
+from ..interface import FRAME_ID, TOPIC
 from . import cdr
 from .csv_import import MeasuredSeries, import_csv, import_mcap
 from .mcap_reader import BagReader
@@ -24,7 +24,6 @@ from .mcap_writer import QOS_DEFAULT, qos_from_yaml
 
 DISPLACEMENT_TOPIC = TOPIC['displacement'].absolute
 CLOCK_TOPIC = TOPIC['clock'].absolute
-FRAME_ID = 'spindle_shaft_end'
 
 
 @dataclass(frozen=True)
@@ -60,21 +59,17 @@ class RecordingSource:
         self.path = str(path)
         self.wanted = None if not topics else set(topics)
         with BagReader(self.path) as r:
-            chans = {c.topic: c for c in r.channels.values()}
-            self.topics = {}
-            for topic, type_name in r.topics.items():
-                if self.wanted and topic not in self.wanted:
-                    continue
-                meta = chans[topic].metadata if topic in chans else {}
-                rel, dur, depth = _qos_from_metadata(meta)
-                self.topics[topic] = TopicInfo(topic, type_name, rel, dur, depth)
+            self.topics = {c.topic: TopicInfo(c.topic, r.type_of(c.id),
+                                              *_qos_from_metadata(c.metadata))
+                           for c in r.channels.values()
+                           if not self.wanted or c.topic in self.wanted}
             stats = r.statistics if self.wanted is None else None
         if not self.topics:
             raise ValueError(f'{self.path}: no topics to replay'
                              + (f' among {sorted(self.wanted)}' if self.wanted else ''))
         self._extent = ((None, None) if not stats else
-                        (int(stats['message_count']),
-                         (stats['message_end_time'] - stats['message_start_time']) * 1e-9))
+                        (stats.message_count,
+                         (stats.message_end_time - stats.message_start_time) * 1e-9))
 
     def extent(self) -> tuple[int | None, float | None]:
         """(messages, recorded seconds) from the file's statistics; None where unknown (a topic
