@@ -32,22 +32,19 @@ class ColumnWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(self.path.name + '.part')
         kind = self.path.suffix
-        if kind == '.npz':
-            self._cols = [self.path.with_name(f'{self.path.name}.{n}.npy.part') for n in names]
-            self._files = [open(p, 'wb') for p in self._cols]
-            for f in self._files:
-                np.lib.format.write_array_header_1_0(f, {'descr': '<f8', 'fortran_order': False,
-                                                         'shape': (self.rows,)})
-        else:
-            self._file = open(self._tmp, 'wb' if kind == '.npy' else 'w')
-            if kind == '.npy':
-                dtype = np.dtype([(n, '<f8') for n in names])
-                self._dtype = dtype
-                np.lib.format.write_array_header_1_0(self._file, {
+        # what is written now: a .npy for each column (.npz), else the file itself
+        self._parts = ([self.path.with_name(f'{self.path.name}.{n}.npy.part') for n in names]
+                       if kind == '.npz' else [self._tmp])
+        self._files = [open(p, 'w' if kind == '.csv' else 'wb') for p in self._parts]
+        if kind == '.csv':
+            self._files[0].write(','.join(names) + '\n')
+        else:  # a row of the .npy: a structured record of the columns, or a column's value
+            dtypes = [np.dtype('<f8')] * len(names) if kind == '.npz' else [
+                np.dtype([(n, '<f8') for n in names])]
+            for f, dtype in zip(self._files, dtypes):
+                np.lib.format.write_array_header_1_0(f, {
                     'descr': np.lib.format.dtype_to_descr(dtype), 'fortran_order': False,
                     'shape': (self.rows,)})
-            else:
-                self._file.write(','.join(names) + '\n')
 
     def write(self, columns) -> None:
         """The next rows: a sequence of 1-D arrays, one per column, of equal length."""
@@ -59,13 +56,10 @@ class ColumnWriter:
         if kind == '.npz':
             for f, c in zip(self._files, cols):
                 f.write(c.tobytes())
-        elif kind == '.npy':
-            rec = np.empty(n, dtype=self._dtype)
-            for name, c in zip(self.names, cols):
-                rec[name] = c
-            self._file.write(rec.tobytes())
+        elif kind == '.npy':  # (records of float64 fields: the bytes of the rows)
+            self._files[0].write(np.column_stack(cols).tobytes())
         else:
-            np.savetxt(self._file, np.column_stack(cols), delimiter=',', fmt='%.10g')
+            np.savetxt(self._files[0], np.column_stack(cols), delimiter=',', fmt='%.10g')
         self._written += n
 
     def close(self) -> str:
@@ -73,24 +67,21 @@ class ColumnWriter:
         if self._written != self.rows:
             self.abort()
             raise ValueError(f'{self.path}: {self._written} rows written of {self.rows}')
+        for f in self._files:
+            f.close()
         if self.path.suffix == '.npz':
-            for f in self._files:
-                f.close()
             with zipfile.ZipFile(self._tmp, 'w', zipfile.ZIP_STORED, allowZip64=True) as z:
-                for name, p in zip(self.names, self._cols):
+                for name, p in zip(self.names, self._parts):
                     z.write(p, f'{name}.npy')
                     os.unlink(p)
-        else:
-            self._file.close()
         os.replace(self._tmp, self.path)
         return str(self.path)
 
     def abort(self) -> None:
         """Remove what was written."""
-        files = self._files if self.path.suffix == '.npz' else [self._file]
-        for f in files:
+        for f in self._files:
             f.close()
-        for p in (self._cols if self.path.suffix == '.npz' else []) + [self._tmp]:
+        for p in {*self._parts, self._tmp}:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(p)
 
