@@ -283,3 +283,25 @@ def test_bad_value_in_a_long_file_names_its_line(tmp_path):
         import_csv(p)
     with pytest.warns(MeasuredDataWarning, match=r'line 3001: .*used the 2998 rows'):
         assert import_csv(p, on_error='truncate').n == 2998
+
+
+@pytest.mark.parametrize('how', ['crlf', 'cr', 'blank', 'long_header', 'no_final_newline'])
+def test_line_ends_blank_lines_and_long_headers(tmp_path, how):
+    """numpy reads the body from the file after the header lines; what would make its rows and
+    our line numbers differ (line ends, a blank line, a header longer than the lines looked at
+    first) is handled, and a bad value is still named by its line."""
+    head = ['run,7'] * (2500 if how == 'long_header' else 1) + ['time[s],x[um],y[um]']
+    lines = head + rows('{:.8f}', '{:.6f}', ',', zip(T, X_UM, Y_UM)).splitlines()
+    if how == 'blank':
+        lines.insert(len(head) + 10, '')
+    end = {'crlf': '\r\n', 'cr': '\r'}.get(how, '\n')
+    text = end.join(lines) + ('' if how == 'no_final_newline' else end)
+    m = import_csv(write(tmp_path, 'l.csv', text))
+    np.testing.assert_allclose(m.x, X_UM * 1e-6, atol=1e-12)
+    np.testing.assert_allclose(m.time, T, atol=1e-12)
+    assert f'header row at line {len(head)}' in m.notes
+    k = len(head) + 20  # a bad value on line k + 1
+    lines[k] = lines[k].replace(lines[k].split(',')[1], 'x1')
+    bad = end.join(lines) + end
+    with pytest.raises(ValueError, match=rf"b\.csv:{k + 1}: column 'x': 'x1' is not a number"):
+        import_csv(write(tmp_path, 'b.csv', bad))

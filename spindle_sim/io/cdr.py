@@ -258,4 +258,4 @@ class Vector3StampedPacker:
 
     def pack(self, stamp_ns: int, x: float, y: float, z: float = 0.0) -> bytes:
         sec, nsec = divmod(int(stamp_ns), 10 ** 9)
-        return self._pack(b'\x00\x01\x00\x00', sec, nsec, len(self._name), self._name, x, y, z)
+        return self._pack(CDR_HEADER, sec, nsec, len(self._name), self._name, x, y, z)

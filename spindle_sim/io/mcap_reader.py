@@ -290,8 +290,8 @@ class BagReader:
         ``Chunk``, once the schemas and channels in it are known), the messages of each good
         chunk after it (at the chunk's offset), message indexes, from ``mcap``'s non-seeking
         reader; the ``ros2`` checks applied, :attr:`status` kept. Reading stops at a cut-off
-        record, and at a damaged chunk unless ``skip_damaged`` (then it is in
-        ``status.damaged_chunks`` and reading goes on)."""
+        record, and at a damaged chunk unless ``skip_damaged`` (then it comes as ``None``, is in
+        ``status.damaged_chunks``, and reading goes on)."""
         if not self._readable:
             return
         f = self._f
@@ -336,6 +336,7 @@ class BagReader:
                     if not skip_damaged:
                         return self._truncate(at, _why(exc))
                     st.damaged_chunks.append((at, _why(exc)))
+                    yield at, None
                     continue
                 st.chunks += 1
                 for r in inner:  # its schemas and channels are known when the chunk comes

@@ -383,7 +383,10 @@ class BagWriter:
             self.message_count += 1
             if chunk:
                 self.flushed_count = self.message_count
-            self._span(log_time, log_time)
+            if self._start is None or log_time < self._start:  # (inline: the hot path)
+                self._start = log_time
+            if self._end is None or log_time > self._end:
+                self._end = log_time
 
     def write_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
         """Append ``chunk``, a Chunk record read from another file, as it is (same bytes), with

@@ -110,17 +110,15 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
     tmp = os.path.join(os.path.dirname(os.path.abspath(dst)),
                        f'.{os.path.basename(dst)}.recovering-{os.getpid()}')
     with BagReader(src) as reader:
-        distro, custom = 'jazzy', None
         try:
-            meta = reader.bag_metadata()
+            meta = dict(reader.bag_metadata() or {})
         except Exception:  # a damaged metadata record must not stop a recovery
-            meta = None
-        if isinstance(meta, dict):
-            distro = str(meta.get('ros_distro') or distro)
-            if isinstance(meta.get('custom_data'), dict):
-                custom = {str(k): str(v) for k, v in meta['custom_data'].items()}
+            meta = {}
+        custom = meta.get('custom_data')
         writer = BagWriter(tmp, compression=compression, chunk_size=chunk_size, fsync=True,
-                           ros_distro=distro, custom_data=custom,
+                           ros_distro=str(meta.get('ros_distro') or 'jazzy'),
+                           custom_data={str(k): str(v) for k, v in custom.items()}
+                           if isinstance(custom, dict) else None,
                            metadata_file_name=os.path.basename(dst))
         st = reader.status
         try:
@@ -160,10 +158,10 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             lost: dict[str, int] | None = None
             copied, whole = None, 0  # offset of the chunk just copied whole, chunks copied
             for at, rec in reader.records(skip_damaged=True):
-                if len(skipped) < len(st.damaged_chunks):  # a chunk was skipped just now
-                    skipped += [{'offset': at, 'reason': why, 'topics': {}}
-                                for at, why in st.damaged_chunks[len(skipped):]]
-                    lost = skipped[-1]['topics']
+                if rec is None:  # a damaged chunk: the message indexes after it say what it held
+                    lost = {}
+                    skipped.append({'offset': at, 'reason': st.damaged_chunks[-1][1],
+                                    'topics': lost})
                 elif not isinstance(rec, MessageIndex):
                     lost = None
                 if isinstance(rec, Message) and at != copied:
@@ -177,11 +175,8 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
                     name = ch.topic if ch else f'channel {rec.channel_id}'
                     lost[name] = lost.get(name, 0) + len(rec.records)
                 elif isinstance(rec, Chunk):
-                    lost = None
                     copied = at if copy(rec) else None
                     whole += copied is not None
-            skipped += [{'offset': at, 'reason': why, 'topics': {}}
-                        for at, why in st.damaged_chunks[len(skipped):]]
             if not counts and not allow_empty:
                 raise ValueError(f'{src}: nothing to recover: no complete message in the file'
                                  + (f' ({st.reason})' if st.reason else ''))
