@@ -290,7 +290,7 @@ def test_line_ends_blank_lines_and_long_headers(tmp_path, how):
     """numpy reads the body from the file after the header lines; what would make its rows and
     our line numbers differ (line ends, a blank line, a header longer than the lines looked at
     first) is handled, and a bad value is still named by its line."""
-    head = ['run,7'] * (2500 if how == 'long_header' else 1) + ['time[s],x[um],y[um]']
+    head = ['run,7' + ' ' * 1000] * (300 if how == 'long_header' else 1) + ['time[s],x[um],y[um]']
     lines = head + rows('{:.8f}', '{:.6f}', ',', zip(T, X_UM, Y_UM)).splitlines()
     if how == 'blank':
         lines.insert(len(head) + 10, '')

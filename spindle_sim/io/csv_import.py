@@ -48,7 +48,7 @@ _TIME_NAMES = re.compile(r'^(time|t|zeit|sec|seconds|timestamp|time_s)$', re.IGN
 _UNIT_IN_NAME = re.compile(r'^(.*?)\s*[\[(]\s*([^\])]*)\s*[\])]\s*$')
 _DELIMS = (',', ';', '\t')
 _UNIFORM_TOL = 1e-3
-_HEAD = 2000  # lines looked at for the header (all of them only if it is longer)
+_HEAD = 1 << 18  # characters looked at for the header (all only if it is longer)
 
 
 class MeasuredDataWarning(UserWarning):
@@ -114,6 +114,12 @@ def _is_number(s: str, decimal: str = '.') -> bool:
 def _numeric_row(line: str, delim: str, decimal: str) -> bool:
     f = _split(line, delim, True)
     return len(f) >= 2 and all(_is_number(x, decimal) for x in f)
+
+
+def _count(octets: np.ndarray, value: int) -> int:
+    """How many ``octets`` are ``value``; in pieces (no temporary as large as the file)."""
+    return sum(int(np.count_nonzero(octets[i:i + (1 << 20)] == value))
+               for i in range(0, octets.size, 1 << 20))
 
 
 def _detect(head: list[str], tail: list[str], delimiter: str | None,
@@ -192,20 +198,20 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         text = text.replace('\r', '\n')  # the line ends of old Macs
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
     octets = np.frombuffer(raw, np.uint8)
-    nlines = int(np.count_nonzero(octets == 10)) + (not text.endswith('\n'))
+    nlines = _count(octets, 10) + (not text.endswith('\n'))
 
     def all_lines() -> list[str]:  # (split on \n; CRLF leaves a \r that stripping removes)
         out = text.split('\n')
         return out[:-1] if not out[-1] else out
-    lines = text.split('\n', _HEAD)  # the first lines: the header is among them
-    if len(lines) > _HEAD or not lines[-1]:
-        lines.pop()
+    lines = text[:_HEAD].split('\n')  # the first lines: the header is among them
+    if len(text) > _HEAD or not lines[-1]:
+        lines.pop()  # the line cut off there, or the '' after the last line end
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
         notes.append(f'text decoded as {enc}')
     try:
-        tail = lines[-300:] if len(lines) < _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
+        tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
         delim, dec = _detect(lines[:300], tail, delimiter, decimal)
     except ValueError as exc:
         raise ValueError(f'{path}: {exc}') from None
@@ -216,7 +222,7 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         return next((k for k in range(i, len(lines)) if _numeric_row(lines[k], delim, dec)),
                     None)
     first_data = numeric_from(header_row or 0)
-    if first_data is None and len(lines) >= _HEAD:  # a header longer than the lines read
+    if first_data is None and len(text) > _HEAD:  # a header longer than the lines read
         lines = all_lines()
         first_data = numeric_from(header_row or 0)
     if first_data is None:
@@ -314,7 +320,7 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     start, nrows = 0, nlines - first_data  # start: the body's first byte
     for _ in range(first_data):
         start = raw.index(b'\n', start) + 1
-    even = delim != ' ' and (int(np.count_nonzero(octets[start:] == ord(delim)))
+    even = delim != ' ' and (_count(octets[start:], ord(delim))
                              == lines[first_data].count(delim) * nrows)
     body = row_line = defect = None  # body: the rows' lines; row_line: their line indexes
 
