@@ -400,7 +400,9 @@ class BagWriter:
             self._check_open()
             self._chunked(self._mcap.flush)
             self._chunked(self._append_chunk, chunk, indexes)
-            self._span(chunk.message_start_time, chunk.message_end_time)
+            start, end = chunk.message_start_time, chunk.message_end_time
+            self._start = start if self._start is None else min(self._start, start)
+            self._end = end if self._end is None else max(self._end, end)
 
     def write_msg(self, topic: str, value: Any, log_time_ns: int | None = None,
                   publish_time_ns: int | None = None) -> None:
@@ -516,10 +518,6 @@ class BagWriter:
             st.channel_message_counts[i.channel_id] += len(i.records)
             st.message_count += len(i.records)
             self.message_count += len(i.records)
-
-    def _span(self, start: int, end: int) -> None:
-        self._start = start if self._start is None else min(self._start, start)
-        self._end = end if self._end is None else max(self._end, end)
 
     def _write_metadata(self) -> None:
         meta = bag_metadata(self._file_name, list(self._topics.values()), self.message_count,
