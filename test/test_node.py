@@ -686,15 +686,3 @@ def test_model_config_gives_the_model_and_its_unbalance_default(ctx, tmp_path):
         SpindleSimNode(context=ctx, start=False, parameter_overrides=[
             Parameter('model_config', value=str(tmp_path / 'nowhere.yaml'))])
 
-
-def test_the_executable_asks_for_asynchronous_publication_unless_told_otherwise():
-    """Fast DDS's synchronous publish waits on subscribers killed without leaving (see
-    bench/bench_killed_subscribers.py): the node's main asks for asynchronous publication
-    before rclpy.init, and leaves a user's own choice alone."""
-    from spindle_sim.ros.node import middleware_defaults
-    env = {}
-    assert middleware_defaults(env) == {'RMW_FASTRTPS_PUBLICATION_MODE': 'ASYNCHRONOUS'}
-    assert env['RMW_FASTRTPS_PUBLICATION_MODE'] == 'ASYNCHRONOUS'
-    env = {'RMW_FASTRTPS_PUBLICATION_MODE': 'SYNCHRONOUS'}
-    assert middleware_defaults(env) == {}
-    assert env['RMW_FASTRTPS_PUBLICATION_MODE'] == 'SYNCHRONOUS'

@@ -12,7 +12,6 @@ from a 1 Hz timer.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import threading
@@ -229,21 +228,6 @@ class SpindleSimNode(Node):
             sys.stdout.write('\n')
 
 
-def middleware_defaults(environ=os.environ) -> dict:
-    """What the node asks of the middleware unless the user's environment says otherwise
-    (before ``rclpy.init``): Fast DDS's asynchronous publication, so that publishing never
-    blocks the simulation. With the synchronous default, a subscriber killed without leaving
-    keeps every publish waiting on it until its lease expires (~20 s: real-time factor 0.94,
-    ~1400 overruns after 5 are killed; asynchronous: 1.00, none), at ~7 % more of a core
-    (``bench/bench_killed_subscribers.py``, ``bench/bench_node.py``). Set
-    RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS to trade that back."""
-    set_ = {}
-    if 'RMW_FASTRTPS_PUBLICATION_MODE' not in environ:
-        environ['RMW_FASTRTPS_PUBLICATION_MODE'] = set_['RMW_FASTRTPS_PUBLICATION_MODE'] = \
-            'ASYNCHRONOUS'
-    return set_
-
-
 def main(argv=None) -> int:
     """``spindle_node [--status] [--ros-args ...]``: run until SIGINT / SIGTERM, exit 0."""
     argv = list(sys.argv if argv is None else argv)
@@ -262,7 +246,6 @@ def main(argv=None) -> int:
     def on_signal(signum, frame):
         stop.set()
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    middleware_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     rc = 0
