@@ -686,3 +686,15 @@ def test_model_config_gives_the_model_and_its_unbalance_default(ctx, tmp_path):
         SpindleSimNode(context=ctx, start=False, parameter_overrides=[
             Parameter('model_config', value=str(tmp_path / 'nowhere.yaml'))])
 
+
+
+def test_the_executable_asks_for_udp_unless_told_otherwise():
+    """Shared-memory sends wait on subscribers killed without leaving (see
+    bench/bench_killed_subscribers.py): the node's main asks Fast DDS for UDP only before
+    rclpy.init, and leaves a user's own choice alone."""
+    from spindle_sim.ros.node import middleware_defaults
+    env = {}
+    assert middleware_defaults(env) == {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    assert env == {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+    env = {'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
+    assert middleware_defaults(env) == {} and env['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'

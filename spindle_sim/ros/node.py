@@ -12,6 +12,7 @@ from a 1 Hz timer.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -228,6 +229,19 @@ class SpindleSimNode(Node):
             sys.stdout.write('\n')
 
 
+def middleware_defaults(environ=os.environ) -> dict:
+    """What the node asks of the middleware unless the environment already says (before
+    ``rclpy.init``): Fast DDS's UDP transport only, not its shared memory. Through shared
+    memory, a subscriber killed without leaving makes every publish wait on its full port
+    until its lease expires (5 killed: real-time factor 0.94, ~1400 overruns in the next 20 s);
+    over UDP the sends do not wait on it (0.98, ~950 overruns) at the same CPU
+    (``bench/bench_killed_subscribers.py``, ``bench/bench_node.py``). Returns what it set."""
+    done = {}
+    if 'FASTDDS_BUILTIN_TRANSPORTS' not in environ:
+        environ['FASTDDS_BUILTIN_TRANSPORTS'] = done['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    return done
+
+
 def main(argv=None) -> int:
     """``spindle_node [--status] [--ros-args ...]``: run until SIGINT / SIGTERM, exit 0."""
     argv = list(sys.argv if argv is None else argv)
@@ -246,6 +260,7 @@ def main(argv=None) -> int:
     def on_signal(signum, frame):
         stop.set()
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    middleware_defaults()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     rc = 0
