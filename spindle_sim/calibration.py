@@ -29,6 +29,7 @@ import numpy as np
 
 from .core.measure import signal_summary
 from .core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
+from .engine.settings import SPEC as _SPEC
 
 FEATURES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'max_amplitude', 'p2p')
 PHASE_SIGMA_DEG = 1.0          # error model: a phase residual of 1 deg weighs as 1 sigma
@@ -41,25 +42,25 @@ IDENTIFIABLE_RATIO = 1e-3      # smallest / largest singular value of the normal
 
 @dataclass(frozen=True)
 class Param:
-    """A fittable parameter at the edge (its unit in its name), its bounds and how it applies."""
+    """A fittable parameter at the edge (its unit in its name) and its bounds; :func:`apply`
+    says what it changes."""
 
     name: str
     low: float
     high: float
-    what: str
 
     def check(self, value: float) -> float:
         return check_range(self.name, value, self.low, self.high, '')
 
 
 PARAMS = {p.name: p for p in (
-    Param('unbalance_gmm', *INPUT_RANGES['unbalance_gmm'][:2], 'rotor unbalance, g mm'),
-    Param('unbalance_phase_deg', -360.0, 360.0,
-          "unbalance angle ahead of the shaft's reference (runout track), deg"),
-    Param('damping_loss_factor', 1e-4, 0.5, 'inner-ring loss factor eta (C_r = eta K_r / w)'),
-    Param('pedestal_damping', 0.0, 100.0, 'pedestal damping beta_b (C_b = beta_b K_b), us'),
-    Param('temperature_scale', 0.0, 3.0, 'scale of every temperature rise (node parameter)'),
-    Param('runout_um', 0.0, 50.0, "the probe track's runout (vibrometer.runout_um), um"),
+    Param('unbalance_gmm', *INPUT_RANGES['unbalance_gmm'][:2]),
+    Param('unbalance_phase_deg', -360.0, 360.0),       # ahead of the shaft's reference
+    Param('damping_loss_factor', 1e-4, 0.5),           # eta: C_r = eta K_r / w
+    Param('pedestal_damping', 0.0, 100.0),             # beta_b, us: C_b = beta_b K_b
+    # the node's ranges, from its one validator's table
+    Param('temperature_scale', _SPEC['temperature_scale'].low, _SPEC['temperature_scale'].high),
+    Param('runout_um', _SPEC['vibrometer.runout_um'].low, _SPEC['vibrometer.runout_um'].high),
 )}
 
 
@@ -346,8 +347,7 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
             progress(sim.evaluations, float(r @ r))
         return r
 
-    r0 = fun(x0)
-    if r0.size == 0:
+    if not any(t.features for t in used):
         raise CalibrationError('the records give no feature to fit')
     steps = 1e-3 * np.maximum(scale, 1e-2 * (hi - lo))
 

@@ -168,3 +168,12 @@ def test_on_a_dask_cluster_the_same_fit(records, capsys, tmp_path):
     assert code == 0, err
     assert remote['fitted']['unbalance_gmm']['value'] == pytest.approx(
         local['fitted']['unbalance_gmm']['value'], rel=1e-9)
+
+
+def test_the_command_line_spells_out_the_compute_modules_names():
+    """cli.calibrate lists the parameters and features without importing the compute module
+    (a quick --help): the two lists must agree."""
+    from spindle_sim import calibration as C
+    from spindle_sim.cli import calibrate as cli
+    assert cli.PARAM_NAMES == tuple(C.PARAMS)
+    assert cli.FEATURE_NAMES == C.FEATURES

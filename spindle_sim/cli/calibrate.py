@@ -193,7 +193,8 @@ def cmd_calibrate(args) -> int:
     values = H.values_for(model, **(H.params_file_values(args.params_file)
                                      if args.params_file else {}))
     vib = S.vibrometer_config(values)
-    rotor, station = _rotor(args)
+    from ._common import rotor_from
+    rotor, station = rotor_from(args)
     targets = _targets(args, fit)
     client = None
     if args.scheduler:
@@ -227,7 +228,7 @@ def cmd_calibrate(args) -> int:
     tmp = out_dir.with_name(f'.{out_dir.name}.part-{os.getpid()}')
     try:
         tmp.mkdir(parents=True)
-        _write(tmp, res, summary, targets, sim, args, model, vib, rotor, station, out_dir)
+        _write(tmp, res, summary, targets, sim, args, rotor, station, out_dir)
         if out_dir.exists():
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -239,20 +240,13 @@ def cmd_calibrate(args) -> int:
     return finish(args, summary, _lines(summary))
 
 
-def _rotor(args):
-    from ._common import rotor_from
-    return rotor_from(args)
-
-
 def _summary(res, targets, sim, wall, rotor, station, args) -> dict:
     import math
-    fitted = {}
-    for n, v in res['fitted'].items():
-        fitted[n] = dict(v)
     hold = res['holdout']
     worst = [abs(r['pct_error']) for r in hold if r['pct_error'] is not None]
     return {'rotor_model': rotor.name, 'probe_station': station, 'fit': list(res['fitted']),
-            'fitted': fitted, 'identifiable': res['identifiable'], 'warnings': res['warnings'],
+            'fitted': res['fitted'], 'identifiable': res['identifiable'],
+            'warnings': res['warnings'],
             'correlation': res['correlation'], 'fixed': res['fixed'], 'start': res['start'],
             'records': [{'label': t.label, 'speed_rpm': t.speed_rpm,
                          'clearance_um': t.op.clearance * 1e6,
@@ -266,7 +260,7 @@ def _summary(res, targets, sim, wall, rotor, station, args) -> dict:
             'wall_s': wall, 'status': res['status']}
 
 
-def _write(tmp, res, summary, targets, sim, args, model, vib, rotor, station, final):
+def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
     import math
 
     import yaml
