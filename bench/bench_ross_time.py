@@ -31,27 +31,14 @@ from scipy.linalg import eigh
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'test'))
+from ross_spindle import C_BEARING, K_BEARING, ross_rotor  # noqa: E402
 from spindle_sim.core.flexible import fe, kernels as kr  # noqa: E402
 from spindle_sim.core.flexible.geometry import build_fe, load_geometry  # noqa: E402
 from spindle_sim.core.flexible.model import RETAIN_FACTOR  # noqa: E402
 from spindle_sim.core.params import load_model  # noqa: E402
 
-K_BEARING, C_BEARING = 5.0e7, 300.0
 DT = 1e-5
-
-
-def ross_rotor(ours, geo, model):
-    import ross as rs
-    mat = model.shaft_material
-    steel = rs.Material(name='steel_45_bench', rho=mat.rho, E=mat.E, Poisson=mat.nu)
-    m = ours.mesh
-    shaft = [rs.ShaftElement(L=float(m.z[i + 1] - m.z[i]), idl=float(m.inner_d[i]),
-                             odl=float(m.outer_d[i]), material=steel, n=i)
-             for i in range(m.n_nodes - 1)]
-    disks = [rs.DiskElement(n=d.node, m=d.mass, Id=d.Id, Ip=d.Ip) for d in ours.disks]
-    nodes = [m.node_at(z) for zs in geo.bearings.values() for z in zs]
-    bearings = [rs.BearingElement(n=n, kxx=K_BEARING, cxx=C_BEARING) for n in nodes]
-    return rs.Rotor(shaft, disks, bearings), nodes
 
 
 def reduced(ours, nodes, geo, node_u, me):
@@ -100,7 +87,8 @@ def main(argv=None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
         t0 = time.perf_counter()
-        rotor, nodes = ross_rotor(ours, geo, model)
+        import ross as rs
+        rotor, nodes = ross_rotor(rs, ours, geo, model, K_BEARING, C_BEARING)
         t_import = time.perf_counter() - t0
         F = np.zeros((len(t), rotor.ndof))
         F[:, rotor.number_dof * node_u + 0] = me * w * w * np.cos(w * t + phase)

@@ -1,6 +1,7 @@
 """The flexible rotor's FE model against ROSS (ross-rotordynamics 2.3.0, requirements-test.txt).
 
-Every use of ROSS is in this one module: its import takes ~20 s (it needs plotly < 6). The same
+Every use of ROSS in the tests is in this module (the rotor is built by test/ross_spindle.py,
+shared with bench/bench_ross_time.py): its import takes ~20 s (it needs plotly < 6). The same
 shaft (the spindle geometry of config/flexible_rotor.yaml, element for element) and disks on
 linear isotropic bearings at the four bearing stations: natural frequencies at 0 and 20000 rpm,
 forward and backward, within 1 %; unbalance response at the probe (shaft end) within 2 %.
@@ -16,12 +17,13 @@ from spindle_sim.core.flexible import fe
 from spindle_sim.core.flexible.geometry import build_fe, load_geometry
 from spindle_sim.core.params import load_model
 
+import ross_spindle
+
 with warnings.catch_warnings():
     warnings.simplefilter('ignore')
     rs = pytest.importorskip('ross')
 
-K_BEARING = 5.0e7          # N/m per bearing row: modes of the rotor on its bearings and bending
-C_BEARING = 300.0          # N s/m
+K_BEARING, C_BEARING = ross_spindle.K_BEARING, ross_spindle.C_BEARING
 RPM = 2 * math.pi / 60
 
 
@@ -30,16 +32,7 @@ def pair():
     """(our rotor, our bearings, ROSS rotor): the same elements, disks and bearings."""
     model, geo = load_model(), load_geometry()
     ours = build_fe(geo, model)
-    mat = model.shaft_material
-    steel = rs.Material(name='steel_45_spindle_sim', rho=mat.rho, E=mat.E, Poisson=mat.nu)
-    m = ours.mesh
-    shaft = [rs.ShaftElement(L=float(m.z[i + 1] - m.z[i]), idl=float(m.inner_d[i]),
-                             odl=float(m.outer_d[i]), material=steel, n=i)
-             for i in range(m.n_nodes - 1)]
-    disks = [rs.DiskElement(n=d.node, m=d.mass, Id=d.Id, Ip=d.Ip) for d in ours.disks]
-    nodes = [m.node_at(z) for zs in geo.bearings.values() for z in zs]
-    bearings = [rs.BearingElement(n=n, kxx=K_BEARING, cxx=C_BEARING) for n in nodes]
-    ross_rotor = rs.Rotor(shaft, disks, bearings)
+    ross_rotor, nodes = ross_spindle.ross_rotor(rs, ours, geo, model)
     ours_b = [fe.LinearBearing(n, K_BEARING, C_BEARING) for n in nodes]
     return ours, ours_b, ross_rotor
 
