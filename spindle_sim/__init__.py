@@ -49,7 +49,8 @@ module                          responsibility
                                 squares, intervals, identifiability
 ``cli``                         ``spindle-sim`` subcommands (``cli.stiffness``,
                                 ``cli.dynamics``, ``cli.figures``, ``cli.measured``,
-                                ``cli.calibrate``, ``cli.campbell``, ``cli.fig22``)
+                                ``cli.calibrate``, ``cli.campbell``, ``cli.fig22``,
+                                ``cli.recover``)
 ``clitools``                    strict JSON (NaN as null), one-line file errors, versions
 ``entry``                       console-script entry points, quiet about stop signals
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache

@@ -1,4 +1,4 @@
-"""Helpers shared by the command lines (``spindle-sim``, ``mcap-recover``, ``spindle_replay``).
+"""Helpers shared by the command lines (``spindle-sim`` and ``spindle_replay``).
 
 Strict JSON for every ``--json`` output: NaN and +-Infinity become ``null``.
 ``json.dumps`` writes ``NaN`` / ``Infinity`` by default, which is not JSON (``jq``, JavaScript and

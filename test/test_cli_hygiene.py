@@ -103,8 +103,7 @@ def test_walk_finds_an_option_without_help():
 
 
 def test_every_option_has_help(monkeypatch):
-    from spindle_sim.io.recover import _parser as recover_parser
-    parsers = [(_parser(), 'spindle-sim'), (recover_parser(), 'spindle-sim mcap-recover')]
+    parsers = [(_parser(), 'spindle-sim')]
     pytest.importorskip('rclpy')
     from spindle_sim.ros.replay import _parser as replay_parser
     parsers += [(replay_parser(), 'spindle_replay'), (_node_parser(monkeypatch), 'spindle_node')]

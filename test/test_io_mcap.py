@@ -29,8 +29,14 @@ from spindle_sim.io.mcap_reader import (BagReader, McapFormatError, TruncatedMca
                                         iter_messages)
 from spindle_sim.io.mcap_writer import (QOS_CLOCK, QOS_SENSOR_DATA, BagWriter, QosProfile,
                                         RecordingError)
-from spindle_sim.io.recover import mcap_recover_main, recover
+from spindle_sim.cli import main as spindle_sim_main
+from spindle_sim.io.recover import recover
+from spindle_sim.io.mcap_writer import COMPRESSIONS
 from test_io_cdr import plain  # the comparison helper the I/O tests share
+
+
+def recover_cli(argv):
+    return spindle_sim_main(['mcap-recover', *argv])
 
 SHARE = Path(sys.prefix) / 'share'
 QOS_KEYS = ['history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
@@ -501,14 +507,14 @@ def test_recover_complete_file_and_cli(tmp_path, small_chunks, messages, capsys)
                         make_reader(f).get_summary().channels.values()}
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(small_chunks.read_bytes()[:50_000])
-    assert mcap_recover_main([str(cut), str(tmp_path / 'cli.mcap'), '--json']) == 0
+    assert recover_cli([str(cut), str(tmp_path / 'cli.mcap'), '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc['source_truncated'] and doc['messages'] > 0 and doc['stopped_at'] <= 50_000
-    assert mcap_recover_main([str(cut), str(tmp_path / 'cli2.mcap')]) == 0
+    assert recover_cli([str(cut), str(tmp_path / 'cli2.mcap')]) == 0
     assert 'cut off at byte' in capsys.readouterr().out
     bad = tmp_path / 'bad.mcap'
     bad.write_text('hello')
-    assert mcap_recover_main([str(bad), str(tmp_path / 'x.mcap')]) == 1
+    assert recover_cli([str(bad), str(tmp_path / 'x.mcap')]) == 1
     assert 'not an MCAP' in capsys.readouterr().err
     assert not (tmp_path / 'x.mcap').exists()
     with pytest.raises(ValueError, match='must not be the input'):
@@ -639,7 +645,7 @@ def test_recovery_skips_a_damaged_chunk_and_goes_on(tmp_path, small_chunks, mess
     bad = tmp_path / 'damaged.mcap'
     bad.write_bytes(bytes(data))
     out = tmp_path / 'fixed.mcap'
-    assert mcap_recover_main([str(bad), str(out), '--json']) == 0
+    assert recover_cli([str(bad), str(out), '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
     assert [s['offset'] for s in doc['skipped_chunks']] == [start]
     assert doc['skipped_chunks'][0]['topics'] == counts_of(lost)
@@ -651,7 +657,7 @@ def test_recovery_skips_a_damaged_chunk_and_goes_on(tmp_path, small_chunks, mess
         assert by_topic((m.topic, plain(m.value)) for m in r.messages()) == by_topic(kept)
     with AnyReader([out]) as ar:
         assert sum(1 for _ in ar.messages()) == len(kept)
-    assert mcap_recover_main([str(bad), str(tmp_path / 'again.mcap')]) == 0
+    assert recover_cli([str(bad), str(tmp_path / 'again.mcap')]) == 0
     assert f'skipped the damaged chunk at byte {start}' in capsys.readouterr().out
 
 
@@ -705,7 +711,7 @@ def test_recover_nothing_to_recover_writes_nothing(tmp_path, small_chunks, size,
     src = tmp_path / f'in_{size}.mcap'
     src.write_bytes(small_chunks.read_bytes()[:size])
     out = tmp_path / 'out.mcap'
-    assert mcap_recover_main([str(src), str(out)]) == 1
+    assert recover_cli([str(src), str(out)]) == 1
     assert 'nothing to recover' in capsys.readouterr().err
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == [src.name]
 
@@ -714,12 +720,24 @@ def test_recover_never_overwrites_without_force(tmp_path, small_chunks, capsys):
     """Issue 13: an existing OUT is kept unless --force."""
     out = tmp_path / 'out.mcap'
     out.write_bytes(b'precious')
-    assert mcap_recover_main([str(small_chunks), str(out)]) == 1
+    assert recover_cli([str(small_chunks), str(out)]) == 1
     assert 'exists' in capsys.readouterr().err and out.read_bytes() == b'precious'
     with pytest.raises(FileExistsError):
         recover(small_chunks, out)
-    assert mcap_recover_main([str(small_chunks), str(out), '--force']) == 0
+    assert recover_cli([str(small_chunks), str(out), '--force']) == 0
     with BagReader(out) as r:
+        assert r.status.used_summary and sum(1 for _ in r.messages(raw=True)) > 0
+
+
+def test_recover_cli_offers_the_writers_compressions(tmp_path, small_chunks):
+    """The CLI spells the choices out (so --help imports no mcap); they are the writer's."""
+    from spindle_sim.cli import _parser
+    sub = next(a for a in _parser()._actions if a.dest == 'command').choices['mcap-recover']
+    choices = next(a for a in sub._actions if a.dest == 'compression').choices
+    assert sorted(choices) == sorted(COMPRESSIONS)
+    assert recover_cli([str(small_chunks), str(tmp_path / 'z.mcap'), '--compression',
+                        'lz4']) == 0
+    with BagReader(tmp_path / 'z.mcap') as r:
         assert r.status.used_summary and sum(1 for _ in r.messages(raw=True)) > 0
 
 

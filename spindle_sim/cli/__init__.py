@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import calibrate, campbell, dynamics, fig22, figures, measured, stiffness
+from . import calibrate, campbell, dynamics, fig22, figures, measured, recover, stiffness
 
 PROG = 'spindle-sim'
 
@@ -38,20 +38,12 @@ def _parser() -> argparse.ArgumentParser:
     fig22.add_parsers(sub)
     calibrate.add_parsers(sub)
     add_fit_design(sub)
-    p = sub.add_parser('mcap-recover', help='rewrite a truncated MCAP into a complete one',
-                       description='Copy every complete message of a truncated or unfinished '
-                                   'MCAP (e.g. a recorder killed mid-run) into a new, indexed '
-                                   'file with its summary (spindle-sim mcap-recover --help).',
-                       add_help=False)
-    p.set_defaults(func=None)
+    recover.add_parsers(sub, PROG)
     return parser
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ['mcap-recover']:           # its own parser, in the I/O layer
-        from ..io.recover import mcap_recover_main
-        return mcap_recover_main(argv[1:], prog=f'{PROG} mcap-recover')
     parser = _parser()
     args = parser.parse_args(argv)
     from ..clitools import error_text

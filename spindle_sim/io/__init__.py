@@ -25,7 +25,7 @@ from .mcap_reader import (BagReader, McapFormatError, ReadStatus, TruncatedMcapW
 from .mcap_writer import (QOS_CLOCK, QOS_DEFAULT, QOS_LATCHED, QOS_SENSOR_DATA, BagWriter,
                           QosProfile, RecordingError)
 from .msgdefs import MessageDefinitionError, message_definition, type_hash
-from .recover import RecoverResult, mcap_recover_main, recover
+from .recover import RecoverResult, recover
 
 __all__ = [
     'QOS_CLOCK', 'QOS_DEFAULT', 'QOS_LATCHED', 'QOS_SENSOR_DATA', 'BagReader', 'BagWriter',
@@ -34,6 +34,6 @@ __all__ = [
     'MultiArrayDimension', 'MultiArrayLayout', 'PointCloud2', 'PointField', 'QosProfile',
     'ReadStatus', 'RecordingError', 'RecoverResult', 'Time', 'TruncatedMcapWarning', 'Vector3',
     'Vector3Stamped', 'cloud_arrays', 'decode', 'displacement_cloud', 'encode', 'import_csv',
-    'import_mcap', 'iter_messages', 'mcap_recover_main', 'message_definition', 'recover',
+    'import_mcap', 'iter_messages', 'message_definition', 'recover',
     'spectrum_array', 'type_hash',
 ]

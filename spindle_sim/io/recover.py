@@ -20,19 +20,15 @@ first damaged chunk; its writer cannot take a chunk whole), and the Go CLI is no
 here; the output keeps rosbag2's layout (:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the
 report says what was lost.
 
-``mcap_recover_main(argv)`` is the command line (``spindle-sim mcap-recover IN OUT [--force]
-[--json]``): it never replaces an existing OUT without ``--force``, and writes nothing (exit 1)
-when there is nothing to recover.
+Its command line is ``spindle-sim mcap-recover`` (:mod:`spindle_sim.cli.recover`).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import errno
 import os
 import struct
-import sys
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 
@@ -41,9 +37,9 @@ from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import get_chunk_data_stream
 
 from .mcap_reader import BagReader
-from .mcap_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from .mcap_writer import DEFAULT_CHUNK_SIZE, BagWriter
 
-__all__ = ['RecoverResult', 'mcap_recover_main', 'recover']
+__all__ = ['RecoverResult', 'recover']
 
 _RECORD, _MESSAGE = struct.Struct('<BQ'), struct.Struct('<HIQ')
 
@@ -199,53 +195,3 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             source_truncated=st.truncated, stopped_at=st.stopped_at, reason=st.reason,
             skipped_chunks=skipped, skipped_messages=lost_total)
 
-
-def _parser(prog: str = 'spindle-sim mcap-recover') -> argparse.ArgumentParser:
-    from ..clitools import version_text
-    p = argparse.ArgumentParser(
-        prog=prog,
-        description='Rewrite an unfinished or cut-off MCAP recording (e.g. the recorder was '
-                    'killed) into a complete, indexed one holding every complete message.')
-    p.add_argument('input', metavar='IN', help='the damaged .mcap file (left untouched)')
-    p.add_argument('output', metavar='OUT', help='the repaired .mcap file to write')
-    p.add_argument('--force', action='store_true', help='replace OUT if it exists')
-    p.add_argument('--compression', choices=sorted(COMPRESSIONS), default='none',
-                   help='chunk compression of the output (default: none, as rosbag2)')
-    p.add_argument('--json', action='store_true',
-                   help='print a JSON summary on stdout (strict JSON: NaN and inf as null)')
-    p.add_argument('--version', action='version', version=version_text(prog),
-                   help='print the version and exit')
-    return p
-
-
-def mcap_recover_main(argv: list[str] | None = None,
-                      prog: str = 'spindle-sim mcap-recover') -> int:
-    """Command line of :func:`recover`; 0 on success, 1 if the input or output is unusable,
-    nothing could be recovered, or OUT exists (without ``--force``)."""
-    from ..clitools import error_text, print_json
-    args = _parser(prog).parse_args(argv)
-    try:
-        res = recover(args.input, args.output, compression=args.compression,
-                      overwrite=args.force, allow_empty=False)
-    except (ValueError, OSError) as exc:  # McapFormatError, RecordingError among them
-        print(f'{prog}: error: {error_text(exc)}', file=sys.stderr)
-        return 1
-    if args.json:
-        print_json(res.as_dict(), indent=2, sort_keys=True)
-    else:
-        state = ('complete' if not res.source_truncated else
-                 f'cut off at byte {res.stopped_at} of {res.source_size} ({res.reason})')
-        print(f'{res.src}: {state}')
-        for s in res.skipped_chunks:
-            lost = ', '.join(f'{t} {n}' for t, n in sorted(s['topics'].items())) or 'unknown'
-            print(f'  skipped the damaged chunk at byte {s["offset"]} ({s["reason"]}), '
-                  f'messages lost: {lost}')
-        print(f'{res.dst}: {res.messages} messages on {res.channels} topics, '
-              f'{res.chunks_copied} of {res.chunks_read} chunks copied whole')
-        for topic, n in sorted(res.topics.items()):
-            print(f'  {topic}: {n}')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(mcap_recover_main())
