@@ -28,6 +28,7 @@ so (in ``notes`` and as a :class:`MeasuredDataWarning`).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import warnings
@@ -103,17 +104,16 @@ def _split(line: str, delim: str, trim: bool = False) -> list[str]:
     return f
 
 
-def _is_number(s: str, decimal: str = '.') -> bool:
+def _number(s: str, decimal: str = '.') -> float | None:
     try:
-        float(s.replace(',', '.') if decimal == ',' else s)
+        return float(s.replace(',', '.') if decimal == ',' else s)
     except ValueError:
-        return False
-    return True
+        return None
 
 
 def _numeric_row(line: str, delim: str, decimal: str) -> bool:
     f = _split(line, delim, True)
-    return len(f) >= 2 and all(_is_number(x, decimal) for x in f)
+    return len(f) >= 2 and all(_number(x, decimal) is not None for x in f)
 
 
 def _count(octets: np.ndarray, value: int) -> int:
@@ -314,77 +314,64 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         notes.append('delimiter ' + {';': 'semicolon', '\t': 'tab', ' ': 'space'}[delim]
                      + (', decimal comma' if dec == ',' else ''))
 
-    # -- rows: numpy parses the body, from the file itself unless it has a decimal comma; only
-    # a body with blank, ragged or bad rows is looked at line by line
+    # -- rows: numpy parses the body, from the file itself if it has a decimal point; a body
+    # with blank, ragged or bad rows (numpy skips the one and, with usecols, accepts the other
+    # two) is looked at line by line for the first bad one
     want = [ti] + cols
     start, nrows = 0, nlines - first_data  # start: the body's first byte
     for _ in range(first_data):
         start = raw.index(b'\n', start) + 1
     even = delim != ' ' and (_count(octets[start:], ord(delim))
                              == lines[first_data].count(delim) * nrows)
-    body = row_line = defect = None  # body: the rows' lines; row_line: their line indexes
 
     def parse(rows: Any, **kw: Any) -> np.ndarray:
         return np.loadtxt(rows, delimiter=None if delim == ' ' else delim, usecols=want,
                           comments=None, quotechar='"', dtype=np.float64, ndmin=2, **kw)
     arr = None
-    if even and dec == '.':
+    row_line: Sequence[int] = range(first_data, nlines)  # the line index of each row
+    if even:  # (with a decimal comma the delimiter is ';' or a tab)
         with contextlib.suppress(ValueError):
-            arr = parse(path, skiprows=first_data, encoding=enc)
-    if arr is None or len(arr) != nrows:  # (blank lines are left out by numpy)
-        body = all_lines()[first_data:]
-        if not even or not all(body):
-            row_line = [i for i, ln in enumerate(body, start=first_data) if ln.strip()]
-            body = [body[i - first_data] for i in row_line]
-        # (with a decimal comma the delimiter is ';' or a tab)
-        text_rows = '\n'.join(body).replace(',', '.').split('\n') if dec == ',' else body
+            arr = (parse(path, skiprows=first_data, encoding=enc) if dec == '.'
+                   else parse(text.replace(',', '.').split('\n')[first_data:]))
+    if arr is None or len(arr) != nrows or not np.isfinite(arr).all():
+        lines = text.split('\n')
+        row_line = [i for i in range(first_data, len(lines)) if lines[i].strip()]
+        body = [lines[i] for i in row_line]
+        rows = [ln.replace(',', '.') for ln in body] if dec == ',' else body
 
-        def first_bad() -> tuple[int, str] | None:
-            for k, ln in enumerate(text_rows):
+        def first_bad() -> tuple[int, str | None]:
+            for k, ln in enumerate(rows):
                 f = _split(ln, delim)
                 if len(f) != ncols and len(_split(ln, delim, True)) != ncols:
                     return k, f'ragged row: {len(f)} fields, the data has {ncols}'
-                j = next((j for j in want if not _is_number(f[j])), None)
-                if j is not None:
-                    return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
-            return None
-        defect = first_bad() if row_line is not None else None  # (ragged rows parse with usecols)
+                for j in want:
+                    v = _number(f[j])
+                    if v is None or not math.isfinite(v):
+                        return k, (f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not '
+                                   + ('a number' if v is None else 'a finite number'))
+            return len(rows), None
+        k, why = first_bad()
         try:
-            arr = parse(text_rows[:len(body) if defect is None else defect[0]])
+            arr = parse(rows[:k]) if k else np.empty((0, len(want)))
         except ValueError as exc:
-            defect = first_bad()
-            if defect is None:
-                raise ValueError(f'{path}:{first_data + 1}: the rows do not parse: {exc}'
-                                 ) from None
-            arr = parse(text_rows[:defect[0]])
-
-    def line_of(k: int) -> int:
-        return (first_data + k if row_line is None else row_line[k]) + 1
-    finite = np.isfinite(arr)
-    if not finite.all():
-        k = int(np.flatnonzero(~finite.all(axis=1))[0])
-        j = want[int(np.flatnonzero(~finite[k])[0])]
-        body = body or all_lines()[first_data:]
-        defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a finite number')
-        arr = arr[:k]
-    if defect is not None:
-        # A bad last line is what an interrupted export leaves: use the rows before it.
-        line = line_of(defect[0])
-        cut_last = defect[0] == len(body) - 1 and 'finite' not in defect[1]
-        if on_error == 'truncate' or (cut_last and len(arr)):
-            warns.append(f'line {line}: {defect[1]}; used the {len(arr)} rows before it')
-        else:
-            raise ValueError(f'{path}:{line}: {defect[1]}')
+            raise ValueError(f'{path}:{first_data + 1}: the rows do not parse: {exc}') from None
+        if why is not None:
+            # A bad last line is what an interrupted export leaves: use the rows before it.
+            if on_error == 'truncate' or (0 < k == len(rows) - 1 and 'finite' not in why):
+                warns.append(f'line {row_line[k] + 1}: {why}; used the {k} rows before it')
+            else:
+                raise ValueError(f'{path}:{row_line[k] + 1}: {why}')
     if len(arr) < 2:
         raise ValueError(f'{path}: fewer than 2 usable samples')
     t = arr[:, 0] * tfac
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         j = int(bad[0]) + 1
+        line = row_line[j] + 1
         msg = f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})'
         if on_error != 'truncate' or j < 2:
-            raise ValueError(f'{path}:{line_of(j)}: {msg}')
-        warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
+            raise ValueError(f'{path}:{line}: {msg}')
+        warns.append(f'line {line}: {msg}; used the {j} rows before it')
         arr, t = arr[:j], t[:j]
     x = arr[:, 1] * factors[0]
     y = arr[:, 2] * factors[1] if len(cols) > 1 else None
