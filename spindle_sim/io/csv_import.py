@@ -122,8 +122,8 @@ def _count(octets: np.ndarray, value: int) -> int:
                for i in range(0, octets.size, 1 << 20))
 
 
-def _detect(head: list[str], tail: list[str], delimiter: str | None,
-            decimal: str | None) -> tuple[str, str]:
+def _detect(head: list[str], tail: list[str], delimiter: str | None, decimal: str | None,
+            where: str) -> tuple[str, str]:
     """Delimiter and decimal mark: those that make the most numeric rows of a sample of the
     first and the last lines."""
     sample = [ln for ln in head if ln.strip()][:60] + [ln for ln in tail if ln.strip()][-40:]
@@ -134,7 +134,7 @@ def _detect(head: list[str], tail: list[str], delimiter: str | None,
             if hits and (best is None or hits > best[0]):
                 best = (hits, d, dec)
     if best is None:
-        raise ValueError('no numeric data rows found (is this a CSV export of samples?)')
+        raise ValueError(f'{where}no numeric data rows found (is this a CSV export of samples?)')
     return best[1], best[2]
 
 
@@ -199,32 +199,22 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
     octets = np.frombuffer(raw, np.uint8)
     nlines = _count(octets, 10) + (not text.endswith('\n'))
-
-    def all_lines() -> list[str]:  # (split on \n; CRLF leaves a \r that stripping removes)
-        out = text.split('\n')
-        return out[:-1] if not out[-1] else out
     lines = text[:_HEAD].split('\n')  # the first lines: the header is among them
-    if len(text) > _HEAD or not lines[-1]:
-        lines.pop()  # the line cut off there, or the '' after the last line end
+    if len(text) > _HEAD:
+        lines.pop()  # the line cut off there
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
         notes.append(f'text decoded as {enc}')
-    try:
-        tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
-        delim, dec = _detect(lines[:300], tail, delimiter, decimal)
-    except ValueError as exc:
-        raise ValueError(f'{path}: {exc}') from None
+    tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
+    delim, dec = _detect(lines[:300], tail, delimiter, decimal, f'{path}: ')
     if header_row is not None and not 1 <= header_row <= nlines:
         raise ValueError(f'{path}: header_row {header_row} is outside the file (1..{nlines})')
-
-    def numeric_from(i: int) -> int | None:
-        return next((k for k in range(i, len(lines)) if _numeric_row(lines[k], delim, dec)),
-                    None)
-    first_data = numeric_from(header_row or 0)
-    if first_data is None and len(text) > _HEAD:  # a header longer than the lines read
-        lines = all_lines()
-        first_data = numeric_from(header_row or 0)
+    after = header_row or 0  # the first line that may be a row
+    if len(text) > _HEAD and not any(_numeric_row(ln, delim, dec) for ln in lines[after:]):
+        lines = text.split('\n')  # a header longer than the lines read first
+    first_data = next((k for k in range(after, len(lines))
+                       if _numeric_row(lines[k], delim, dec)), None)
     if first_data is None:
         raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
     hdr_idx = (header_row - 1 if header_row is not None else
