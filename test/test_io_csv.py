@@ -9,6 +9,7 @@ from mcap.reader import make_reader
 
 from spindle_sim.io import cdr
 from spindle_sim.io.csv_import import MeasuredDataWarning, import_csv, import_mcap
+from spindle_sim.io.mcap_reader import TruncatedMcapWarning
 from spindle_sim.io.mcap_writer import BagWriter
 
 FS = 100_000.0
@@ -250,8 +251,9 @@ def test_import_float64_blocks_and_clouds(tmp_path):
                       for c in make_reader(f).get_summary().chunk_indexes)
     assert len(ends) >= 3
     cut.write_bytes(p.read_bytes()[:ends[1] + 1])
-    with pytest.warns(MeasuredDataWarning, match='incomplete MCAP'):
+    with pytest.warns(MeasuredDataWarning, match='incomplete MCAP') as caught:
         part = import_mcap(cut, '/measured', unit='um', sample_rate=FS)
+    assert not [w for w in caught if issubclass(w.category, TruncatedMcapWarning)]  # ours only
     assert 0 < part.n < N and np.allclose(part.x, X_UM[:part.n] * 1e-6)
 
 

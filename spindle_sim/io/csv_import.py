@@ -405,15 +405,14 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
     fac = length_factor(unit, scale_um_per_v, where=f'{path}: ')
     notes: list[str] = []
     warns: list[str] = []
-    with BagReader(path) as reader:
+    with warnings.catch_warnings(), BagReader(path) as reader:
+        warnings.simplefilter('ignore', TruncatedMcapWarning)  # (ours below says so)
         if topic is None:
             cands = [t for t, ty in reader.topics.items() if ty in _MCAP_TYPES]
             if not reader.status.used_summary and not cands:
                 # a scanned file learns its channels while reading: read them all first
-                with warnings.catch_warnings():
-                    warnings.simplefilter('ignore', TruncatedMcapWarning)
-                    for _ in reader.messages(raw=True):
-                        pass
+                for _ in reader.messages(raw=True):
+                    pass
                 cands = [t for t, ty in reader.topics.items() if ty in _MCAP_TYPES]
             if _OUR_TOPIC in cands:  # a recording of ours, complete or cut off
                 cands = [_OUR_TOPIC]
@@ -427,32 +426,30 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
         xs: list[Any] = []
         ys: list[Any] = []
         mtype = None
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', TruncatedMcapWarning)
-            for k, m in enumerate(reader.messages(topic)):
-                mtype, v, t = m.type, m.value, None
-                where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
-                if m.type not in _MCAP_TYPES:
-                    raise ValueError(f'{path}: topic {topic} is {m.type}, not one of '
-                                     f'{", ".join(_MCAP_TYPES)}')
-                if m.type in _MCAP_TYPES[:2]:
-                    p = v.vector if m.type.endswith('Vector3Stamped') else v.point
-                    t, x, y = [(v.header.stamp.to_ns() or m.log_time) * 1e-9], [p.x], [p.y]
-                elif m.type == 'sensor_msgs/msg/PointCloud2':
-                    f = cdr.cloud_arrays(v)
-                    if 'x' not in f:
-                        raise ValueError(f'{where}PointCloud2 without an x field')
-                    x, y, stamp = f['x'], f.get('y'), v.header.stamp.to_ns()
-                    if 't' in f:
-                        t = stamp * 1e-9 + f['t']
-                    blocks.append((stamp or m.log_time, x.size))
-                else:
-                    x, y = _array_block(v, where)
-                    blocks.append((m.log_time, x.size))
-                if t is not None:
-                    ts.append(t)
-                xs.append(x)
-                ys.append(y)
+        for k, m in enumerate(reader.messages(topic)):
+            mtype, v, t = m.type, m.value, None
+            where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
+            if m.type not in _MCAP_TYPES:
+                raise ValueError(f'{path}: topic {topic} is {m.type}, not one of '
+                                 f'{", ".join(_MCAP_TYPES)}')
+            if m.type in _MCAP_TYPES[:2]:
+                p = v.vector if m.type.endswith('Vector3Stamped') else v.point
+                t, x, y = [(v.header.stamp.to_ns() or m.log_time) * 1e-9], [p.x], [p.y]
+            elif m.type == 'sensor_msgs/msg/PointCloud2':
+                f = cdr.cloud_arrays(v)
+                if 'x' not in f:
+                    raise ValueError(f'{where}PointCloud2 without an x field')
+                x, y, stamp = f['x'], f.get('y'), v.header.stamp.to_ns()
+                if 't' in f:
+                    t = stamp * 1e-9 + f['t']
+                blocks.append((stamp or m.log_time, x.size))
+            else:
+                x, y = _array_block(v, where)
+                blocks.append((m.log_time, x.size))
+            if t is not None:
+                ts.append(t)
+            xs.append(x)
+            ys.append(y)
         st = reader.status
         if st.truncated:
             warns.append(f'incomplete MCAP, read up to byte {st.stopped_at} of {st.file_size} '
@@ -486,11 +483,10 @@ def _array_block(v: Any, where: str) -> tuple[np.ndarray, np.ndarray | None]:
         a, b = dims[0].size, dims[1].size
         if a * b > data.size:
             raise ValueError(f'{where}layout {a}x{b} needs {a * b} values, has {data.size}')
+        blk = data[:a * b].reshape(a, b)
         if b in (1, 2):
-            blk = data[:a * b].reshape(a, b)
             return blk[:, 0], (blk[:, 1] if b == 2 else None)
         if a in (1, 2):
-            blk = data[:a * b].reshape(a, b)
             return blk[0], (blk[1] if a == 2 else None)
     raise ValueError(f'{where}Float64MultiArray layout {[d.size for d in dims]} is not '
                      '[samples], [samples, 1|2] or [1|2, samples]')
