@@ -116,8 +116,9 @@ def _numeric_row(line: str, delim: str, decimal: str) -> bool:
     return len(f) >= 2 and all(_number(x, decimal) is not None for x in f)
 
 
-def _count(octets: np.ndarray, value: int) -> int:
-    """How many ``octets`` are ``value``; in pieces (no temporary as large as the file)."""
+def _count(raw: bytes, value: int) -> int:
+    """How many bytes of ``raw`` are ``value``; in pieces (no temporary as large as the file)."""
+    octets = np.frombuffer(raw, np.uint8)
     return sum(int(np.count_nonzero(octets[i:i + (1 << 20)] == value))
                for i in range(0, octets.size, 1 << 20))
 
@@ -197,11 +198,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     if '\n' not in text:
         text = text.replace('\r', '\n')  # the line ends of old Macs
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
-    octets = np.frombuffer(raw, np.uint8)
-    nlines = _count(octets, 10) + (not text.endswith('\n'))
-    lines = text[:_HEAD].split('\n')  # the first lines: the header is among them
-    if len(text) > _HEAD:
-        lines.pop()  # the line cut off there
+    nlines = _count(raw, 10) + (not text.endswith('\n'))
+    # the first lines (the header is among them), without the one cut off after _HEAD characters
+    lines = text[:_HEAD].split('\n')[:-1 if len(text) > _HEAD else None]
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
@@ -305,14 +304,11 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
                      + (', decimal comma' if dec == ',' else ''))
 
     # -- rows: numpy parses the body, from the file itself if it has a decimal point; a body
-    # with blank, ragged or bad rows (numpy skips the one and, with usecols, accepts the other
-    # two) is looked at line by line for the first bad one
-    want = [ti] + cols
-    start, nrows = 0, nlines - first_data  # start: the body's first byte
-    for _ in range(first_data):
-        start = raw.index(b'\n', start) + 1
-    even = delim != ' ' and (_count(octets[start:], ord(delim))
-                             == lines[first_data].count(delim) * nrows)
+    # it does not take whole is looked at line by line for the first bad one
+    want, nrows = [ti] + cols, nlines - first_data
+    even = delim != ' ' and (  # as many delimiters on every line of the body as on the first
+        _count(raw, ord(delim)) - sum(ln.count(delim) for ln in lines[:first_data])
+        == lines[first_data].count(delim) * nrows)
 
     def parse(rows: Any, **kw: Any) -> np.ndarray:
         return np.loadtxt(rows, delimiter=None if delim == ' ' else delim, usecols=want,
