@@ -128,15 +128,12 @@ def _detect(head: list[str], tail: list[str], delimiter: str | None, decimal: st
     """Delimiter and decimal mark: those that make the most numeric rows of a sample of the
     first and the last lines."""
     sample = [ln for ln in head if ln.strip()][:60] + [ln for ln in tail if ln.strip()][-40:]
-    best = None
-    for d in [delimiter] if delimiter else _DELIMS:
-        for dec in [decimal] if decimal else (['.', ','] if d != ',' else ['.']):
-            hits = sum(_numeric_row(ln, d, dec) for ln in sample)
-            if hits and (best is None or hits > best[0]):
-                best = (hits, d, dec)
-    if best is None:
+    pairs = [(d, dec) for d in ([delimiter] if delimiter else _DELIMS)
+             for dec in ([decimal] if decimal else ['.', ','] if d != ',' else ['.'])]
+    hits = [sum(_numeric_row(ln, d, dec) for ln in sample) for d, dec in pairs]
+    if not max(hits):
         raise ValueError(f'{where}no numeric data rows found (is this a CSV export of samples?)')
-    return best[1], best[2]
+    return pairs[hits.index(max(hits))]  # (the first of the best)
 
 
 def _name_and_unit(field: str) -> tuple[str, str | None]:
@@ -190,11 +187,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     except OSError as exc:
         raise OSError(exc.errno, f'cannot read the measured data: {exc.strerror}', path) from exc
     for enc in ('utf-8-sig', 'cp932', 'latin-1'):
-        try:
+        with contextlib.suppress(UnicodeDecodeError):
             text = raw.decode(enc)
             break
-        except UnicodeDecodeError:
-            pass
     if '\n' not in text:
         text = text.replace('\r', '\n')  # the line ends of old Macs
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
@@ -216,28 +211,25 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
                        if _numeric_row(lines[k], delim, dec)), None)
     if first_data is None:
         raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
-    hdr_idx = (header_row - 1 if header_row is not None else
-               next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None))
     ncols = len(_split(lines[first_data], delim, True))
+    above = [i for i in range(first_data) if lines[i].strip()]  # the header's non-blank lines
+    hdr_idx = header_row - 1 if header_row is not None else (above[-1] if above else None)
+    fields = [] if hdr_idx is None else _split(lines[hdr_idx], delim, True)
+    units_row: list[str] = []
+    # A row of bare units between the names and the data ("s;um;um")?
+    if (header_row is None and len(above) > 1 and any(fields)
+            and all(_is_unit(f) or f == '' for f in fields)):
+        units_row = [f.strip('[]() ') for f in fields]
+        hdr_idx = above[-2]
+        fields = _split(lines[hdr_idx], delim, True)
     names: list[str] = []
     hdr_units: list[str | None] = []
-    if hdr_idx is None:
-        notes.append('no header row: columns taken by position')
-    else:
-        fields = _split(lines[hdr_idx], delim, True)
-        units_row: list[str] = []
-        # A row of bare units between the names and the data ("s;um;um")?
-        if fields and all(_is_unit(f) or f == '' for f in fields) and any(fields):
-            above = next((i for i in range(hdr_idx - 1, -1, -1) if lines[i].strip()), None)
-            if above is not None and header_row is None:
-                units_row = [f.strip('[]() ') for f in fields]
-                hdr_idx = above
-                fields = _split(lines[hdr_idx], delim, True)
-        for i, f in enumerate(fields):
-            name, u = _name_and_unit(f)
-            names.append(name or f'column{i}')
-            hdr_units.append(units_row[i] if i < len(units_row) and units_row[i] else u)
-        notes.append(f'header row at line {hdr_idx + 1}')
+    for i, f in enumerate(fields):
+        name, u = _name_and_unit(f)
+        names.append(name or f'column{i}')
+        hdr_units.append(units_row[i] if i < len(units_row) and units_row[i] else u)
+    notes.append('no header row: columns taken by position' if hdr_idx is None
+                 else f'header row at line {hdr_idx + 1}')
     names = (names + [f'column{i}' for i in range(len(names), ncols)])[:ncols]
     hdr_units = (hdr_units + [None] * ncols)[:ncols]
     where_hdr = f'{path}:{(first_data if hdr_idx is None else hdr_idx) + 1}: '
@@ -253,10 +245,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         cols = [_pick(x_column, names, where_hdr, 'x')]
         if y_column is not None:
             cols.append(_pick(y_column, names, where_hdr, 'y'))
+    elif y_column is not None:
+        raise ValueError(f'{where_hdr}y_column given without x_column')
     else:
-        if y_column is not None:
-            raise ValueError(f'{where_hdr}y_column given without x_column')
-
         cands = []  # the columns of a length or voltage unit (no unit: if given or no header)
         for i, u in enumerate(hdr_units):
             if i == ti:
