@@ -344,15 +344,13 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         j = int(bad[0]) + 1
-        line = row_line[j] + 1
         msg = f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})'
         if on_error != 'truncate' or j < 2:
-            raise ValueError(f'{path}:{line}: {msg}')
-        warns.append(f'line {line}: {msg}; used the {j} rows before it')
+            raise ValueError(f'{path}:{row_line[j] + 1}: {msg}')
+        warns.append(f'line {row_line[j] + 1}: {msg}; used the {j} rows before it')
         arr, t = arr[:j], t[:j]
-    x = arr[:, 1] * factors[0]
     y = arr[:, 2] * factors[1] if len(cols) > 1 else None
-    return _finish(t, x, y, path, notes, warns)
+    return _finish(t, arr[:, 1] * factors[0], y, path, notes, warns)
 
 
 def _finish(t: np.ndarray, x: np.ndarray, y: np.ndarray | None, source: str,
@@ -412,7 +410,6 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
         blocks: list[tuple[int, int]] = []  # the time (ns) and length of each block
         xs: list[Any] = []
         ys: list[Any] = []
-        mtype = None
         for k, m in enumerate(reader.messages(topic)):
             mtype, v, t = m.type, m.value, None
             where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
@@ -464,8 +461,7 @@ def _array_block(v: Any, where: str) -> tuple[np.ndarray, np.ndarray | None]:
     data = np.asarray(v.data, dtype=np.float64)[v.layout.data_offset:]
     dims = v.layout.dim
     if len(dims) <= 1:
-        n = dims[0].size if dims else data.size
-        return data[:n], None
+        return data[:dims[0].size if dims else data.size], None
     if len(dims) == 2:
         a, b = dims[0].size, dims[1].size
         if a * b > data.size:
