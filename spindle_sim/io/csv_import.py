@@ -3,21 +3,20 @@
 ``import_csv`` reads the text a data recorder such as the HIOKI MR8847 Memory HiCorder writes:
 any number of header lines (file name, title, trigger time, range, scaling ...), then a header
 row (``"Time","CH1[V]","CH2[V]"``), maybe a row of units, then numeric rows, possibly with a
-trailing delimiter. The delimiter (comma, semicolon, tab; decimal comma with ``;``/tab) and the
-header row are detected unless given. Units come from the header (``name[unit]`` or
-``name (unit)`` or a units row) or from the arguments: displacement in m, mm, µm (``um``), nm,
-or volts (V, mV) with ``scale_um_per_v``; time in s, ms, µs, ns.
+trailing delimiter. Units come from the header (``name[unit]`` or ``name (unit)`` or a units
+row) or from the arguments: displacement in m, mm, µm (``um``), nm, or volts (V, mV) with
+``scale_um_per_v``; time in s, ms, µs, ns.
 
 ``import_mcap`` reads a measured signal from an MCAP file: a ``Vector3Stamped`` or
 ``PointStamped`` topic (one sample per message, x and y), a ``Float64MultiArray`` topic (blocks of
 samples, one or two channels) or the simulator's own ``PointCloud2`` blocks (fields x, y, t).
 
 The numeric body is parsed by ``np.loadtxt``, from the file itself after the header lines;
-what this module adds is the rest: detecting the delimiter, decimal mark, header row and units of
-a recorder export (from the first and last lines), catching blank and ragged rows (numpy skips
-the one and, with ``usecols``, accepts the other) by counting line ends and delimiters, and,
-when numpy refuses the body, finding the first bad line and naming it (numpy gives a row of the
-body, not a line).
+what this module adds is the rest: detecting the delimiter (comma, semicolon, tab; decimal comma
+with ``;``/tab), header row and units unless given (from the first and last lines), catching
+blank and ragged rows (numpy skips the one and, with ``usecols``, accepts the other) by counting
+line ends and delimiters, and naming the first bad line of a body numpy refuses or that has such
+rows or non-finite values (numpy gives a row of the body, not a line).
 
 Both return a :class:`MeasuredSeries` in SI units. Malformed input raises ``ValueError`` naming
 the file and the line (or message); where the readable part is meaningful (a last line cut off
