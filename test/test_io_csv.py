@@ -307,3 +307,28 @@ def test_line_ends_blank_lines_and_long_headers(tmp_path, how):
     bad = end.join(lines) + end
     with pytest.raises(ValueError, match=rf"b\.csv:{k + 1}: column 'x': 'x1' is not a number"):
         import_csv(write(tmp_path, 'b.csv', bad))
+
+
+@pytest.mark.parametrize('delim, decimal', [(',', '.'), (';', ',')])
+def test_blank_lines_and_bad_values_are_named_by_their_line(tmp_path, delim, decimal):
+    """A body numpy does not take whole (a blank line, a value that is not a finite number) is
+    read line by line: the line named counts the blank lines, with a decimal comma too."""
+    head = [f'run{delim}7', delim.join(['time[s]', 'x[um]', 'y[um]'])]
+    body = rows('{:.8f}', '{:.6f}', delim, zip(T, X_UM, Y_UM), decimal).splitlines()
+    lines = head + body[:5] + ['', '  '] + body[5:]
+    m = import_csv(write(tmp_path, 'blank.csv', '\n'.join(lines) + '\n\n'))
+    np.testing.assert_allclose(m.x, X_UM * 1e-6, atol=1e-12)
+    k = len(head) + 7 + 20  # line k + 1: the 26th row
+
+    def with_x(value):
+        f = lines[k].split(delim)
+        return '\n'.join(lines[:k] + [delim.join([f[0], value, f[2]])] + lines[k + 1:]) + '\n'
+    for value, why in [('inf', 'is not a finite number'), ('x1', 'is not a number')]:
+        p = write(tmp_path, 'bad.csv', with_x(value))
+        with pytest.raises(ValueError, match=rf"bad\.csv:{k + 1}: column 'x': '{value}' {why}"):
+            import_csv(p)
+        with pytest.warns(MeasuredDataWarning, match=rf'line {k + 1}: .*used the 25 rows'):
+            assert import_csv(p, on_error='truncate').n == 25
+    # a value Python's float() reads but numpy does not: the rows numpy refuses, from line 3
+    with pytest.raises(ValueError, match=r'under\.csv:3: the rows do not parse'):
+        import_csv(write(tmp_path, 'under.csv', with_x('1_0')))
