@@ -3,21 +3,20 @@
 ``import_csv`` reads the text a data recorder such as the HIOKI MR8847 Memory HiCorder writes:
 any number of header lines (file name, title, trigger time, range, scaling ...), then a header
 row (``"Time","CH1[V]","CH2[V]"``), maybe a row of units, then numeric rows, possibly with a
-trailing delimiter. The delimiter (comma, semicolon, tab; decimal comma with ``;``/tab) and the
-header row are detected unless given. Units come from the header (``name[unit]`` or
-``name (unit)`` or a units row) or from the arguments: displacement in m, mm, µm (``um``), nm,
-or volts (V, mV) with ``scale_um_per_v``; time in s, ms, µs, ns.
+trailing delimiter. Units come from the header (``name[unit]`` or ``name (unit)`` or a units
+row) or from the arguments: displacement in m, mm, µm (``um``), nm, or volts (V, mV) with
+``scale_um_per_v``; time in s, ms, µs, ns.
 
 ``import_mcap`` reads a measured signal from an MCAP file: a ``Vector3Stamped`` or
 ``PointStamped`` topic (one sample per message, x and y), a ``Float64MultiArray`` topic (blocks of
 samples, one or two channels) or the simulator's own ``PointCloud2`` blocks (fields x, y, t).
 
 The numeric body is parsed by ``np.loadtxt``, from the file itself after the header lines;
-what this module adds is the rest: detecting the delimiter, decimal mark, header row and units of
-a recorder export (from the first and last lines), catching blank and ragged rows (numpy skips
-the one and, with ``usecols``, accepts the other) by counting line ends and delimiters, and,
-when numpy refuses the body, finding the first bad line and naming it (numpy gives a row of the
-body, not a line).
+what this module adds is the rest: detecting the delimiter (comma, semicolon, tab; decimal comma
+with ``;``/tab), header row and units unless given (from the first and last lines), catching
+blank and ragged rows (numpy skips the one and, with ``usecols``, accepts the other) by counting
+line ends and delimiters, and naming the first bad line of a body numpy refuses or that has such
+rows or non-finite values (numpy gives a row of the body, not a line).
 
 Both return a :class:`MeasuredSeries` in SI units. Malformed input raises ``ValueError`` naming
 the file and the line (or message); where the readable part is meaningful (a last line cut off
@@ -28,6 +27,7 @@ so (in ``notes`` and as a :class:`MeasuredDataWarning`).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import warnings
@@ -103,39 +103,36 @@ def _split(line: str, delim: str, trim: bool = False) -> list[str]:
     return f
 
 
-def _is_number(s: str, decimal: str = '.') -> bool:
+def _number(s: str, decimal: str = '.') -> float | None:
     try:
-        float(s.replace(',', '.') if decimal == ',' else s)
+        return float(s.replace(',', '.') if decimal == ',' else s)
     except ValueError:
-        return False
-    return True
+        return None
 
 
 def _numeric_row(line: str, delim: str, decimal: str) -> bool:
     f = _split(line, delim, True)
-    return len(f) >= 2 and all(_is_number(x, decimal) for x in f)
+    return len(f) >= 2 and all(_number(x, decimal) is not None for x in f)
 
 
-def _count(octets: np.ndarray, value: int) -> int:
-    """How many ``octets`` are ``value``; in pieces (no temporary as large as the file)."""
+def _count(raw: bytes, value: int) -> int:
+    """How many bytes of ``raw`` are ``value``; in pieces (no temporary as large as the file)."""
+    octets = np.frombuffer(raw, np.uint8)
     return sum(int(np.count_nonzero(octets[i:i + (1 << 20)] == value))
                for i in range(0, octets.size, 1 << 20))
 
 
-def _detect(head: list[str], tail: list[str], delimiter: str | None,
-            decimal: str | None) -> tuple[str, str]:
+def _detect(head: list[str], tail: list[str], delimiter: str | None, decimal: str | None,
+            where: str) -> tuple[str, str]:
     """Delimiter and decimal mark: those that make the most numeric rows of a sample of the
     first and the last lines."""
     sample = [ln for ln in head if ln.strip()][:60] + [ln for ln in tail if ln.strip()][-40:]
-    best = None
-    for d in [delimiter] if delimiter else _DELIMS:
-        for dec in [decimal] if decimal else (['.', ','] if d != ',' else ['.']):
-            hits = sum(_numeric_row(ln, d, dec) for ln in sample)
-            if hits and (best is None or hits > best[0]):
-                best = (hits, d, dec)
-    if best is None:
-        raise ValueError('no numeric data rows found (is this a CSV export of samples?)')
-    return best[1], best[2]
+    pairs = [(d, dec) for d in ([delimiter] if delimiter else _DELIMS)
+             for dec in ([decimal] if decimal else ['.', ','] if d != ',' else ['.'])]
+    hits = [sum(_numeric_row(ln, d, dec) for ln in sample) for d, dec in pairs]
+    if not max(hits):
+        raise ValueError(f'{where}no numeric data rows found (is this a CSV export of samples?)')
+    return pairs[hits.index(max(hits))]  # (the first of the best)
 
 
 def _name_and_unit(field: str) -> tuple[str, str | None]:
@@ -189,66 +186,49 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
     except OSError as exc:
         raise OSError(exc.errno, f'cannot read the measured data: {exc.strerror}', path) from exc
     for enc in ('utf-8-sig', 'cp932', 'latin-1'):
-        try:
+        with contextlib.suppress(UnicodeDecodeError):
             text = raw.decode(enc)
             break
-        except UnicodeDecodeError:
-            pass
     if '\n' not in text:
         text = text.replace('\r', '\n')  # the line ends of old Macs
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
-    octets = np.frombuffer(raw, np.uint8)
-    nlines = _count(octets, 10) + (not text.endswith('\n'))
-
-    def all_lines() -> list[str]:  # (split on \n; CRLF leaves a \r that stripping removes)
-        out = text.split('\n')
-        return out[:-1] if not out[-1] else out
-    lines = text[:_HEAD].split('\n')  # the first lines: the header is among them
-    if len(text) > _HEAD or not lines[-1]:
-        lines.pop()  # the line cut off there, or the '' after the last line end
+    nlines = _count(raw, 10) + (not text.endswith('\n'))
+    # the first lines (the header is among them), without the one cut off after _HEAD characters
+    lines = text[:_HEAD].split('\n')[:-1 if len(text) > _HEAD else None]
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
         notes.append(f'text decoded as {enc}')
-    try:
-        tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
-        delim, dec = _detect(lines[:300], tail, delimiter, decimal)
-    except ValueError as exc:
-        raise ValueError(f'{path}: {exc}') from None
+    tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
+    delim, dec = _detect(lines[:300], tail, delimiter, decimal, f'{path}: ')
     if header_row is not None and not 1 <= header_row <= nlines:
         raise ValueError(f'{path}: header_row {header_row} is outside the file (1..{nlines})')
-
-    def numeric_from(i: int) -> int | None:
-        return next((k for k in range(i, len(lines)) if _numeric_row(lines[k], delim, dec)),
-                    None)
-    first_data = numeric_from(header_row or 0)
-    if first_data is None and len(text) > _HEAD:  # a header longer than the lines read
-        lines = all_lines()
-        first_data = numeric_from(header_row or 0)
+    after = header_row or 0  # the first line that may be a row
+    if len(text) > _HEAD and not any(_numeric_row(ln, delim, dec) for ln in lines[after:]):
+        lines = text.split('\n')  # a header longer than the lines read first
+    first_data = next((k for k in range(after, len(lines))
+                       if _numeric_row(lines[k], delim, dec)), None)
     if first_data is None:
         raise ValueError(f'{path}:{header_row}: no numeric rows after the header row')
-    hdr_idx = (header_row - 1 if header_row is not None else
-               next((i for i in range(first_data - 1, -1, -1) if lines[i].strip()), None))
     ncols = len(_split(lines[first_data], delim, True))
+    above = [i for i in range(first_data) if lines[i].strip()]  # the header's non-blank lines
+    hdr_idx = header_row - 1 if header_row is not None else (above[-1] if above else None)
+    fields = [] if hdr_idx is None else _split(lines[hdr_idx], delim, True)
+    units_row: list[str] = []
+    # A row of bare units between the names and the data ("s;um;um")?
+    if (header_row is None and len(above) > 1 and any(fields)
+            and all(_is_unit(f) or f == '' for f in fields)):
+        units_row = [f.strip('[]() ') for f in fields]
+        hdr_idx = above[-2]
+        fields = _split(lines[hdr_idx], delim, True)
     names: list[str] = []
     hdr_units: list[str | None] = []
-    if hdr_idx is None:
-        notes.append('no header row: columns taken by position')
-    else:
-        fields = _split(lines[hdr_idx], delim, True)
-        units_row: list[str] = []
-        # A row of bare units between the names and the data ("s;um;um")?
-        if fields and all(_is_unit(f) or f == '' for f in fields) and any(fields):
-            above = next((i for i in range(hdr_idx - 1, -1, -1) if lines[i].strip()), None)
-            if above is not None and header_row is None:
-                units_row = [f.strip('[]() ') for f in fields]
-                hdr_idx = above
-                fields = _split(lines[hdr_idx], delim, True)
-        for i, f in enumerate(fields):
-            name, u = _name_and_unit(f)
-            names.append(name or f'column{i}')
-            hdr_units.append(units_row[i] if i < len(units_row) and units_row[i] else u)
-        notes.append(f'header row at line {hdr_idx + 1}')
+    for i, f in enumerate(fields):
+        name, u = _name_and_unit(f)
+        names.append(name or f'column{i}')
+        hdr_units.append(units_row[i] if i < len(units_row) and units_row[i] else u)
+    notes.append('no header row: columns taken by position' if hdr_idx is None
+                 else f'header row at line {hdr_idx + 1}')
     names = (names + [f'column{i}' for i in range(len(names), ncols)])[:ncols]
     hdr_units = (hdr_units + [None] * ncols)[:ncols]
     where_hdr = f'{path}:{(first_data if hdr_idx is None else hdr_idx) + 1}: '
@@ -264,10 +244,9 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         cols = [_pick(x_column, names, where_hdr, 'x')]
         if y_column is not None:
             cols.append(_pick(y_column, names, where_hdr, 'y'))
+    elif y_column is not None:
+        raise ValueError(f'{where_hdr}y_column given without x_column')
     else:
-        if y_column is not None:
-            raise ValueError(f'{where_hdr}y_column given without x_column')
-
         cands = []  # the columns of a length or voltage unit (no unit: if given or no header)
         for i, u in enumerate(hdr_units):
             if i == ti:
@@ -314,67 +293,50 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         notes.append('delimiter ' + {';': 'semicolon', '\t': 'tab', ' ': 'space'}[delim]
                      + (', decimal comma' if dec == ',' else ''))
 
-    # -- rows: numpy parses the body, from the file itself unless it has a decimal comma; only
-    # a body with blank, ragged or bad rows is looked at line by line
-    want = [ti] + cols
-    start, nrows = 0, nlines - first_data  # start: the body's first byte
-    for _ in range(first_data):
-        start = raw.index(b'\n', start) + 1
-    even = delim != ' ' and (_count(octets[start:], ord(delim))
-                             == lines[first_data].count(delim) * nrows)
-    body = row_line = defect = None  # body: the rows' lines; row_line: their line indexes
+    # -- rows: numpy parses the body, from the file itself if it has a decimal point; a body
+    # it does not take whole is looked at line by line for the first bad one
+    want, nrows = [ti] + cols, nlines - first_data
+    even = delim != ' ' and (  # as many delimiters on every line of the body as on the first
+        _count(raw, ord(delim)) - sum(ln.count(delim) for ln in lines[:first_data])
+        == lines[first_data].count(delim) * nrows)
 
     def parse(rows: Any, **kw: Any) -> np.ndarray:
         return np.loadtxt(rows, delimiter=None if delim == ' ' else delim, usecols=want,
                           comments=None, quotechar='"', dtype=np.float64, ndmin=2, **kw)
     arr = None
-    if even and dec == '.':
+    row_line: Sequence[int] = range(first_data, nlines)  # the line index of each row
+    if even:  # (with a decimal comma the delimiter is ';' or a tab)
         with contextlib.suppress(ValueError):
-            arr = parse(path, skiprows=first_data, encoding=enc)
-    if arr is None or len(arr) != nrows:  # (blank lines are left out by numpy)
-        body = all_lines()[first_data:]
-        if not even or not all(body):
-            row_line = [i for i, ln in enumerate(body, start=first_data) if ln.strip()]
-            body = [body[i - first_data] for i in row_line]
-        # (with a decimal comma the delimiter is ';' or a tab)
-        text_rows = '\n'.join(body).replace(',', '.').split('\n') if dec == ',' else body
+            arr = (parse(path, skiprows=first_data, encoding=enc) if dec == '.'
+                   else parse(text.replace(',', '.').split('\n')[first_data:]))
+    if arr is None or len(arr) != nrows or not np.isfinite(arr).all():
+        lines = text.split('\n')
+        row_line = [i for i in range(first_data, len(lines)) if lines[i].strip()]
+        body = [lines[i] for i in row_line]
+        rows = [ln.replace(',', '.') for ln in body] if dec == ',' else body
 
-        def first_bad() -> tuple[int, str] | None:
-            for k, ln in enumerate(text_rows):
+        def first_bad() -> tuple[int, str | None]:
+            for k, ln in enumerate(rows):
                 f = _split(ln, delim)
                 if len(f) != ncols and len(_split(ln, delim, True)) != ncols:
                     return k, f'ragged row: {len(f)} fields, the data has {ncols}'
-                j = next((j for j in want if not _is_number(f[j])), None)
-                if j is not None:
-                    return k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a number'
-            return None
-        defect = first_bad() if row_line is not None else None  # (ragged rows parse with usecols)
+                for j in want:
+                    v = _number(f[j])
+                    if v is None or not math.isfinite(v):
+                        return k, (f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not '
+                                   + ('a number' if v is None else 'a finite number'))
+            return len(rows), None
+        k, why = first_bad()
         try:
-            arr = parse(text_rows[:len(body) if defect is None else defect[0]])
+            arr = parse(rows[:k]) if k else np.empty((0, len(want)))
         except ValueError as exc:
-            defect = first_bad()
-            if defect is None:
-                raise ValueError(f'{path}:{first_data + 1}: the rows do not parse: {exc}'
-                                 ) from None
-            arr = parse(text_rows[:defect[0]])
-
-    def line_of(k: int) -> int:
-        return (first_data + k if row_line is None else row_line[k]) + 1
-    finite = np.isfinite(arr)
-    if not finite.all():
-        k = int(np.flatnonzero(~finite.all(axis=1))[0])
-        j = want[int(np.flatnonzero(~finite[k])[0])]
-        body = body or all_lines()[first_data:]
-        defect = (k, f'column {names[j]!r}: {_split(body[k], delim)[j]!r} is not a finite number')
-        arr = arr[:k]
-    if defect is not None:
-        # A bad last line is what an interrupted export leaves: use the rows before it.
-        line = line_of(defect[0])
-        cut_last = defect[0] == len(body) - 1 and 'finite' not in defect[1]
-        if on_error == 'truncate' or (cut_last and len(arr)):
-            warns.append(f'line {line}: {defect[1]}; used the {len(arr)} rows before it')
-        else:
-            raise ValueError(f'{path}:{line}: {defect[1]}')
+            raise ValueError(f'{path}:{first_data + 1}: the rows do not parse: {exc}') from None
+        if why is not None:
+            # A bad last line is what an interrupted export leaves: use the rows before it.
+            if on_error == 'truncate' or (0 < k == len(rows) - 1 and 'finite' not in why):
+                warns.append(f'line {row_line[k] + 1}: {why}; used the {k} rows before it')
+            else:
+                raise ValueError(f'{path}:{row_line[k] + 1}: {why}')
     if len(arr) < 2:
         raise ValueError(f'{path}: fewer than 2 usable samples')
     t = arr[:, 0] * tfac
@@ -383,12 +345,11 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         j = int(bad[0]) + 1
         msg = f'time is not increasing ({arr[j - 1, 0]:g} then {arr[j, 0]:g} {tu})'
         if on_error != 'truncate' or j < 2:
-            raise ValueError(f'{path}:{line_of(j)}: {msg}')
-        warns.append(f'line {line_of(j)}: {msg}; used the {j} rows before it')
+            raise ValueError(f'{path}:{row_line[j] + 1}: {msg}')
+        warns.append(f'line {row_line[j] + 1}: {msg}; used the {j} rows before it')
         arr, t = arr[:j], t[:j]
-    x = arr[:, 1] * factors[0]
     y = arr[:, 2] * factors[1] if len(cols) > 1 else None
-    return _finish(t, x, y, path, notes, warns)
+    return _finish(t, arr[:, 1] * factors[0], y, path, notes, warns)
 
 
 def _finish(t: np.ndarray, x: np.ndarray, y: np.ndarray | None, source: str,
@@ -428,15 +389,14 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
     fac = length_factor(unit, scale_um_per_v, where=f'{path}: ')
     notes: list[str] = []
     warns: list[str] = []
-    with BagReader(path) as reader:
+    with warnings.catch_warnings(), BagReader(path) as reader:
+        warnings.simplefilter('ignore', TruncatedMcapWarning)  # (ours below says so)
         if topic is None:
             cands = [t for t, ty in reader.topics.items() if ty in _MCAP_TYPES]
             if not reader.status.used_summary and not cands:
                 # a scanned file learns its channels while reading: read them all first
-                with warnings.catch_warnings():
-                    warnings.simplefilter('ignore', TruncatedMcapWarning)
-                    for _ in reader.messages(raw=True):
-                        pass
+                for _ in reader.messages(raw=True):
+                    pass
                 cands = [t for t, ty in reader.topics.items() if ty in _MCAP_TYPES]
             if _OUR_TOPIC in cands:  # a recording of ours, complete or cut off
                 cands = [_OUR_TOPIC]
@@ -449,33 +409,30 @@ def import_mcap(path: str | os.PathLike, topic: str | None = None, *, unit: str 
         blocks: list[tuple[int, int]] = []  # the time (ns) and length of each block
         xs: list[Any] = []
         ys: list[Any] = []
-        mtype = None
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', TruncatedMcapWarning)
-            for k, m in enumerate(reader.messages(topic)):
-                mtype, v, t = m.type, m.value, None
-                where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
-                if m.type not in _MCAP_TYPES:
-                    raise ValueError(f'{path}: topic {topic} is {m.type}, not one of '
-                                     f'{", ".join(_MCAP_TYPES)}')
-                if m.type in _MCAP_TYPES[:2]:
-                    p = v.vector if m.type.endswith('Vector3Stamped') else v.point
-                    t, x, y = [(v.header.stamp.to_ns() or m.log_time) * 1e-9], [p.x], [p.y]
-                elif m.type == 'sensor_msgs/msg/PointCloud2':
-                    f = cdr.cloud_arrays(v)
-                    if 'x' not in f:
-                        raise ValueError(f'{where}PointCloud2 without an x field')
-                    x, y, stamp = f['x'], f.get('y'), v.header.stamp.to_ns()
-                    if 't' in f:
-                        t = stamp * 1e-9 + f['t']
-                    blocks.append((stamp or m.log_time, x.size))
-                else:
-                    x, y = _array_block(v, where)
-                    blocks.append((m.log_time, x.size))
-                if t is not None:
-                    ts.append(t)
-                xs.append(x)
-                ys.append(y)
+        for k, m in enumerate(reader.messages(topic)):
+            mtype, v, t = m.type, m.value, None
+            where = f'{path}: {topic} message {k} (log time {m.log_time} ns): '
+            if m.type not in _MCAP_TYPES:
+                raise ValueError(f'{path}: topic {topic} is {m.type}, not one of '
+                                 f'{", ".join(_MCAP_TYPES)}')
+            if m.type in _MCAP_TYPES[:2]:
+                p = v.vector if m.type.endswith('Vector3Stamped') else v.point
+                t, x, y = [(v.header.stamp.to_ns() or m.log_time) * 1e-9], [p.x], [p.y]
+            elif m.type == 'sensor_msgs/msg/PointCloud2':
+                f = cdr.cloud_arrays(v)
+                if 'x' not in f:
+                    raise ValueError(f'{where}PointCloud2 without an x field')
+                x, y, stamp = f['x'], f.get('y'), v.header.stamp.to_ns()
+                if 't' in f:
+                    t = stamp * 1e-9 + f['t']
+                blocks.append((stamp or m.log_time, x.size))
+            else:
+                x, y = _array_block(v, where)
+                blocks.append((m.log_time, x.size))
+            if t is not None:
+                ts.append(t)
+            xs.append(x)
+            ys.append(y)
         st = reader.status
         if st.truncated:
             warns.append(f'incomplete MCAP, read up to byte {st.stopped_at} of {st.file_size} '
@@ -503,17 +460,15 @@ def _array_block(v: Any, where: str) -> tuple[np.ndarray, np.ndarray | None]:
     data = np.asarray(v.data, dtype=np.float64)[v.layout.data_offset:]
     dims = v.layout.dim
     if len(dims) <= 1:
-        n = dims[0].size if dims else data.size
-        return data[:n], None
+        return data[:dims[0].size if dims else data.size], None
     if len(dims) == 2:
         a, b = dims[0].size, dims[1].size
         if a * b > data.size:
             raise ValueError(f'{where}layout {a}x{b} needs {a * b} values, has {data.size}')
+        blk = data[:a * b].reshape(a, b)
         if b in (1, 2):
-            blk = data[:a * b].reshape(a, b)
             return blk[:, 0], (blk[:, 1] if b == 2 else None)
         if a in (1, 2):
-            blk = data[:a * b].reshape(a, b)
             return blk[0], (blk[1] if a == 2 else None)
     raise ValueError(f'{where}Float64MultiArray layout {[d.size for d in dims]} is not '
                      '[samples], [samples, 1|2] or [1|2, samples]')
