@@ -295,6 +295,24 @@ def test_qos_yaml_is_yaml_cpp_layout():
         QosProfile(reliability='sometimes')
 
 
+def test_add_topic_takes_none_one_or_several_qos_profiles(tmp_path):
+    path = tmp_path / 'qos.mcap'
+    with BagWriter(path) as w:
+        w.add_topic('/default', 'rosgraph_msgs/msg/Clock')
+        w.add_topic('/one', 'rosgraph_msgs/msg/Clock', QOS_CLOCK)
+        w.add_topic('/two', 'rosgraph_msgs/msg/Clock', (QOS_CLOCK, QosProfile(depth=3)))
+        w.add_topic('/none', 'rosgraph_msgs/msg/Clock', [])
+        for bad in (5, 0, [QOS_CLOCK, 'reliable'], {'depth': 3}):
+            with pytest.raises(TypeError, match='qos must be a QosProfile'):
+                w.add_topic('/bad', 'rosgraph_msgs/msg/Clock', bad)
+        assert '/bad' not in w.topics
+    with BagReader(path) as r:
+        got = {c.topic: mcap_writer.qos_from_yaml(c.metadata['offered_qos_profiles'])
+               for c in r.channels.values()}
+    assert got == {'/default': [mcap_writer.QOS_DEFAULT], '/one': [QOS_CLOCK],
+                   '/two': [QOS_CLOCK, QosProfile(depth=3)], '/none': []}
+
+
 # --- writer behaviour ----------------------------------------------------------------------------
 
 def test_writer_api_errors(tmp_path):

@@ -204,10 +204,7 @@ def displacement_cloud(stamp_ns: int, x: Any, y: Any, t: Any = None, *, frame_id
         t = np.asarray(t, dtype=np.float64).reshape(-1)
         if t.size != n:
             raise ValueError(f'x has {n} samples but t has {t.size}')
-    block = np.empty((n, 3), dtype='<f8')
-    block[:, 0] = x
-    block[:, 1] = y
-    block[:, 2] = t
+    block = np.column_stack((x, y, t)).astype('<f8', copy=False)  # (C order: rows of x, y, t)
     return PointCloud2(
         header=Header(Time.from_ns(stamp_ns), frame_id), height=1, width=n,
         fields=[PointField(name, 8 * i, PointField.FLOAT64, 1) for i, name in enumerate('xyt')],

@@ -9,7 +9,6 @@ each column streamed to a temporary ``.npy`` beside the file and stored into the
 
 from __future__ import annotations
 
-import contextlib
 import os
 import zipfile
 from pathlib import Path
@@ -82,8 +81,7 @@ class ColumnWriter:
         for f in self._files:
             f.close()
         for p in {*self._parts, self._tmp}:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(p)
+            p.unlink(missing_ok=True)
 
 
 __all__ = ['ColumnWriter', 'ENDINGS']

@@ -171,12 +171,9 @@ class BagReader:
         except _BROKEN as exc:
             self.status.complete = False
             return self.status.notes.append(f'summary unreadable ({_why(exc)}): scanned')
-        stats = summary.statistics
-        for s in summary.schemas.values():
-            self._add(s, footer.summary_start)
-        for c in summary.channels.values():
-            self._add(c, footer.summary_start)
-        self.metadata, self.statistics = metadata, stats
+        for record in (*summary.schemas.values(), *summary.channels.values()):
+            self._add(record, footer.summary_start)  # (a channel after its schema)
+        self.metadata, self.statistics = metadata, summary.statistics
         self._reader, self._summary = reader, summary
         self.status.used_summary = True
 
@@ -234,7 +231,7 @@ class BagReader:
         if dec is None:
             schema = self.schemas[self.channels[channel_id].schema_id]
             name = cdr._canon(schema.name)
-            if name in cdr.SUPPORTED_TYPES or name in cdr.TYPESTORE.types:
+            if name in cdr.TYPESTORE.types:  # (SUPPORTED_TYPES among them)
                 fn = cdr.decode if name in cdr.SUPPORTED_TYPES else cdr.deserialize
                 dec = functools.partial(fn, name)
             else:  # not in the Jazzy typestore: the schema text, by mcap-ros2-support

@@ -311,14 +311,10 @@ class BagWriter:
         if not isinstance(name, str) or not name.startswith('/'):
             raise ValueError(f'topic name must be fully qualified (start with "/"), got {name!r}')
         full = normalize_type(type_name)
-        if qos is None:
-            profiles = [QOS_DEFAULT]
-        elif isinstance(qos, QosProfile):
-            profiles = [qos]
-        else:
-            profiles = list(qos)
-            if not all(isinstance(q, QosProfile) for q in profiles):
-                raise TypeError('qos must be a QosProfile or a sequence of them')
+        single = qos is None or isinstance(qos, QosProfile) or not isinstance(qos, Iterable)
+        profiles = [QOS_DEFAULT if qos is None else qos] if single else list(qos)
+        if not all(isinstance(q, QosProfile) for q in profiles):
+            raise TypeError('qos must be a QosProfile or a sequence of them')
         with self._lock:
             self._check_open()
             if name in self._topics:

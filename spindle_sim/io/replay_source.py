@@ -110,10 +110,8 @@ class MeasuredSource:
             last = int(round(t[b - 1] * 1e9))       # a block goes out when its last sample is in
             cloud = cdr.displacement_cloud(stamp, x[a:b], y[a:b], t[a:b] - t[a],
                                            frame_id=FRAME_ID)
-            yield Item(DISPLACEMENT_TOPIC, last, cdr.encode('sensor_msgs/msg/PointCloud2',
-                                                            cloud))
-            yield Item(CLOCK_TOPIC, last, cdr.encode('rosgraph_msgs/msg/Clock',
-                                                     cdr.Clock(cdr.Time.from_ns(last))))
+            yield Item(DISPLACEMENT_TOPIC, last, cdr.encode(None, cloud))
+            yield Item(CLOCK_TOPIC, last, cdr.encode(None, cdr.Clock(cdr.Time.from_ns(last))))
 
 
 def open_source(path: str, topics=None, block_samples: int = 1000, measured: bool = False,
