@@ -114,6 +114,11 @@ def test_round_trip_and_mcap_ros2_decoder(type_name, value):
     assert plain(ref) == plain(value)
 
 
+def test_supported_types_are_in_the_typestore():
+    """The reader decodes a type of the Jazzy typestore with ``decode`` when supported."""
+    assert set(cdr.SUPPORTED_TYPES) <= set(cdr.TYPESTORE.types)
+
+
 def test_padding_is_zero_and_length_exact():
     # header (8) + frame 'a' (4 + 2) = offset 14 after the CDR header; Vector3 aligns to 16
     v = cdr.Vector3Stamped(_hdr(1, 2, 'a'), cdr.Vector3(1.0, 2.0, 3.0))

@@ -24,19 +24,14 @@ from mcap.writer import Writer as PlainMcapWriter
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from spindle_sim.cli import main as spindle_sim_main
 from spindle_sim.io import cdr, mcap_writer, msgdefs
 from spindle_sim.io.mcap_reader import (BagReader, McapFormatError, TruncatedMcapWarning,
                                         iter_messages)
-from spindle_sim.io.mcap_writer import (QOS_CLOCK, QOS_SENSOR_DATA, BagWriter, QosProfile,
-                                        RecordingError)
-from spindle_sim.cli import main as spindle_sim_main
+from spindle_sim.io.mcap_writer import (COMPRESSIONS, QOS_CLOCK, QOS_SENSOR_DATA, BagWriter,
+                                        QosProfile, RecordingError)
 from spindle_sim.io.recover import recover
-from spindle_sim.io.mcap_writer import COMPRESSIONS
 from test_io_cdr import plain  # the comparison helper the I/O tests share
-
-
-def recover_cli(argv):
-    return spindle_sim_main(['mcap-recover', *argv])
 
 SHARE = Path(sys.prefix) / 'share'
 QOS_KEYS = ['history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
@@ -302,7 +297,7 @@ def test_add_topic_takes_none_one_or_several_qos_profiles(tmp_path):
         w.add_topic('/one', 'rosgraph_msgs/msg/Clock', QOS_CLOCK)
         w.add_topic('/two', 'rosgraph_msgs/msg/Clock', (QOS_CLOCK, QosProfile(depth=3)))
         w.add_topic('/none', 'rosgraph_msgs/msg/Clock', [])
-        for bad in (5, 0, [QOS_CLOCK, 'reliable'], {'depth': 3}):
+        for bad in (5, 0, '', 'reliable', [QOS_CLOCK, 'reliable'], {'depth': 3}):
             with pytest.raises(TypeError, match='qos must be a QosProfile'):
                 w.add_topic('/bad', 'rosgraph_msgs/msg/Clock', bad)
         assert '/bad' not in w.topics
@@ -509,6 +504,11 @@ def test_truncated_files_read_partially_and_recover(tmp_path, small_chunks, mess
         with AnyReader([fixed]) as ar:
             n = sum(1 for _ in ar.messages())
         assert n == complete
+
+
+def recover_cli(argv):
+    """``spindle-sim mcap-recover ARGV``, in this process."""
+    return spindle_sim_main(['mcap-recover', *argv])
 
 
 def test_recover_complete_file_and_cli(tmp_path, small_chunks, messages, capsys):

@@ -15,8 +15,9 @@ The numeric body is parsed by ``np.loadtxt``, from the file itself after the hea
 what this module adds is the rest: detecting the delimiter (comma, semicolon, tab; decimal comma
 with ``;``/tab), header row and units unless given (from the first and last lines), catching
 blank and ragged rows (numpy skips the one and, with ``usecols``, accepts the other) by counting
-line ends and delimiters, and naming the first bad line of a body numpy refuses or that has such
-rows or non-finite values (numpy gives a row of the body, not a line).
+line ends and delimiters, and naming the line of the first ragged, non-numeric or non-finite
+row, blank lines counted (numpy gives a row of the body, not a line; a value only numpy refuses
+is named by the body's first line).
 
 Both return a :class:`MeasuredSeries` in SI units. Malformed input raises ``ValueError`` naming
 the file and the line (or message); where the readable part is meaningful (a last line cut off
@@ -128,7 +129,7 @@ def _detect(head: list[str], tail: list[str], delimiter: str | None, decimal: st
     first and the last lines."""
     sample = [ln for ln in head if ln.strip()][:60] + [ln for ln in tail if ln.strip()][-40:]
     pairs = [(d, dec) for d in ([delimiter] if delimiter else _DELIMS)
-             for dec in ([decimal] if decimal else ['.', ','] if d != ',' else ['.'])]
+             for dec in ([decimal] if decimal else (['.', ','] if d != ',' else ['.']))]
     hits = [sum(_numeric_row(ln, d, dec) for ln in sample) for d, dec in pairs]
     if not max(hits):
         raise ValueError(f'{where}no numeric data rows found (is this a CSV export of samples?)')
@@ -193,18 +194,18 @@ def import_csv(path: str | os.PathLike, *, time_column: Any = None, x_column: An
         text = text.replace('\r', '\n')  # the line ends of old Macs
         raw = text.encode()  # (counted below: line ends and delimiters, ASCII in every encoding)
     nlines = _count(raw, 10) + (not text.endswith('\n'))
-    # the first lines (the header is among them), without the one cut off after _HEAD characters
-    lines = text[:_HEAD].split('\n')[:-1 if len(text) > _HEAD else None]
+    head_cut = len(text) > _HEAD  # the first lines, the header among them, end in a cut line
+    lines = text[:_HEAD].split('\n')[:-1] if head_cut else text.split('\n')
     notes: list[str] = []
     warns: list[str] = []
     if enc != 'utf-8-sig':
         notes.append(f'text decoded as {enc}')
-    tail = lines[-300:] if len(text) <= _HEAD else text[-(1 << 16):].split('\n')[1:][-300:]
+    tail = lines[-300:] if not head_cut else text[-(1 << 16):].split('\n')[1:][-300:]
     delim, dec = _detect(lines[:300], tail, delimiter, decimal, f'{path}: ')
     if header_row is not None and not 1 <= header_row <= nlines:
         raise ValueError(f'{path}: header_row {header_row} is outside the file (1..{nlines})')
     after = header_row or 0  # the first line that may be a row
-    if len(text) > _HEAD and not any(_numeric_row(ln, delim, dec) for ln in lines[after:]):
+    if head_cut and not any(_numeric_row(ln, delim, dec) for ln in lines[after:]):
         lines = text.split('\n')  # a header longer than the lines read first
     first_data = next((k for k in range(after, len(lines))
                        if _numeric_row(lines[k], delim, dec)), None)

@@ -311,7 +311,7 @@ class BagWriter:
         if not isinstance(name, str) or not name.startswith('/'):
             raise ValueError(f'topic name must be fully qualified (start with "/"), got {name!r}')
         full = normalize_type(type_name)
-        single = qos is None or isinstance(qos, QosProfile) or not isinstance(qos, Iterable)
+        single = isinstance(qos, str) or not isinstance(qos, Sequence)  # (None: the default)
         profiles = [QOS_DEFAULT if qos is None else qos] if single else list(qos)
         if not all(isinstance(q, QosProfile) for q in profiles):
             raise TypeError('qos must be a QosProfile or a sequence of them')

@@ -194,4 +194,3 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, compression: str 
             source_complete=st.complete and not st.truncated and not skipped,
             source_truncated=st.truncated, stopped_at=st.stopped_at, reason=st.reason,
             skipped_chunks=skipped, skipped_messages=lost_total)
-
