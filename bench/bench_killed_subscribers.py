@@ -19,15 +19,9 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
 import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from spindle_sim.ros import messages as msgs  # noqa: E402
-
-sys.path.insert(0, str(ROOT / 'bench'))
-from bench_node import node_command  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_node import started_node  # noqa: E402
 
 STALLED = r"""
 import time, rclpy
@@ -62,50 +56,34 @@ def main(argv=None) -> int:
     p.add_argument('--subscribers', type=int, default=5, help='stalled subscribers (5)')
     p.add_argument('--seconds', type=float, default=20.0, help='measured after the kill (20)')
     args = p.parse_args(argv)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
-    node = subprocess.Popen(node_command() + ['--ros-args', '-p', "record_path:=''"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
-    probe = rclpy.create_node('killed_subscribers_probe')
-    diags = []
-    probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.append(
-        (time.monotonic(), msgs.diagnostic_values(m))), 10)
-    ex = SingleThreadedExecutor()
-    ex.add_node(probe)
     stalled = []
-
-    def spin(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
     try:
-        end = time.monotonic() + 60
-        while len(diags) < 2 and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        for k in range(args.subscribers):
-            stalled.append(subprocess.Popen([sys.executable, '-c', STALLED % k], env=env,
-                                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                            text=True))
-        for s in stalled:
-            s.stdout.readline()                  # 'ready': subscribed
-        spin(8.0)                                # discovered, their readers full
-        t_stall = time.monotonic()
-        spin(5.0)
-        before = rtf_between(diags, t_stall, time.monotonic())
-        for s in stalled:
-            s.send_signal(signal.SIGKILL)
-        t_kill = time.monotonic()
-        spin(args.seconds)
-        after = rtf_between(diags, t_kill, time.monotonic())
+        with started_node('killed_subscribers_probe', ('-p', "record_path:=''")) as (
+                _, ex, probe, env):
+            def spin(seconds):
+                end = time.monotonic() + seconds
+                while time.monotonic() < end:
+                    ex.spin_once(timeout_sec=0.05)
+            for k in range(args.subscribers):
+                stalled.append(subprocess.Popen([sys.executable, '-c', STALLED % k], env=env,
+                                                stdout=subprocess.PIPE,
+                                                stderr=subprocess.DEVNULL, text=True))
+            for s in stalled:
+                s.stdout.readline()                  # 'ready': subscribed
+            spin(8.0)                                # discovered, their readers full
+            t_stall = time.monotonic()
+            spin(5.0)
+            before = rtf_between(probe.diags, t_stall, time.monotonic())
+            for s in stalled:
+                s.send_signal(signal.SIGKILL)
+            t_kill = time.monotonic()
+            spin(args.seconds)
+            after = rtf_between(probe.diags, t_kill, time.monotonic())
     finally:
         for s in stalled:
             if s.poll() is None:
                 s.kill()
-        node.send_signal(signal.SIGINT)
-        node.wait(timeout=30)
-        ex.shutdown(timeout_sec=1.0)
-        probe.destroy_node()
         rclpy.try_shutdown()
     ok = after[0] >= 0.95
     print(f'{args.subscribers} stalled subscribers: real-time factor {before[0]:.3f} with them '

@@ -13,10 +13,12 @@ processes) reaches the time of its last sample, from the pacing anchor it report
 """
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -84,24 +86,45 @@ class Probe:
         self.diags.append((time.monotonic(), msgs.diagnostic_values(m)))
 
 
-def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
-    """The node in a subprocess (``extra``: more --ros-args), measured over ``seconds``."""
-    cmd = node_command() + ['--ros-args', '-p', f'real_time_factor:={rtf!r}', *extra]
+@contextlib.contextmanager
+def started_node(probe_name: str, ros_args=(), displacement: bool = False):
+    """The node in a subprocess (``ros_args`` after ``--ros-args``) and a :class:`Probe` on it in
+    this process; yields ``(process, executor, probe, env)`` once two /diagnostics have come
+    (started and discovered), then stops the node (SIGINT) and the probe. ``rclpy.init`` is the
+    caller's. The node's stderr goes to a file (a pipe nobody reads would fill up and stall it)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    node = rclpy.create_node(f'bench_probe_{int(rtf)}')
-    probe = Probe(node, displacement)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    try:
-        end = time.monotonic() + 60.0
-        while time.monotonic() < end and len(probe.diags) < 2:   # started and discovered
-            ex.spin_once(timeout_sec=0.05)
-            if proc.poll() is not None:
-                raise SystemExit(f'node exited: {proc.stderr.read().decode()[-2000:]}')
-        if len(probe.diags) < 2:
-            raise SystemExit('no /diagnostics from the node within 60 s')
+    with tempfile.TemporaryFile('w+') as err:
+        proc = subprocess.Popen(node_command() + ['--ros-args', *ros_args], env=env,
+                                stdout=subprocess.DEVNULL, stderr=err)
+        node = rclpy.create_node(probe_name)
+        probe = Probe(node, displacement)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        try:
+            end = time.monotonic() + 60.0
+            while time.monotonic() < end and len(probe.diags) < 2:
+                ex.spin_once(timeout_sec=0.05)
+                if proc.poll() is not None:
+                    err.seek(0)
+                    raise SystemExit(f'node exited: {err.read()[-2000:]}')
+            if len(probe.diags) < 2:
+                raise SystemExit('no /diagnostics from the node within 60 s')
+            yield proc, ex, probe, env
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=30.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            ex.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+
+
+def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
+    """The node in a subprocess (``extra``: more --ros-args), measured over ``seconds``."""
+    with started_node(f'bench_probe_{int(rtf)}', ('-p', f'real_time_factor:={rtf!r}', *extra),
+                      displacement) as (proc, ex, probe, _):
         probe.arrivals.clear()
         c0, w0, b0, p0 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
@@ -111,14 +134,6 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
         c1, w1, b1, p1 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
         a1, d1 = probe.diags[-1]
-    finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        ex.shutdown(timeout_sec=1.0)
-        node.destroy_node()
     out = dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0,
                overruns=int(d1['overruns']) - int(d0['overruns']),
                # simulated time between two /diagnostics messages over their arrival times

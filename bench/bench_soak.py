@@ -9,8 +9,6 @@ divergences, level). Prints the RSS slope (least squares over the second half, M
 
 import argparse
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,15 +18,10 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from spindle_sim.ros import messages as msgs  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_node import cpu_seconds, started_node  # noqa: E402
 
-sys.path.insert(0, str(ROOT / 'bench'))
-from bench_node import cpu_seconds, node_command  # noqa: E402
 
 def rss_mb(pid: int) -> float:
     with open(f'/proc/{pid}/status') as f:
@@ -42,43 +35,28 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--minutes', type=float, default=10.0, help='soak time (10)')
     args = p.parse_args(argv)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
-    node = subprocess.Popen(node_command() + ['--ros-args', '-p', "record_path:=''"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
-    probe = rclpy.create_node('soak_probe')
-    diags = []
-    probe.create_subscription(DiagnosticArray, '/diagnostics',
-                              lambda m: diags.append(msgs.diagnostic_values(m)), 10)
-    ex = SingleThreadedExecutor()
-    ex.add_node(probe)
     samples = []
     try:
-        end = time.monotonic() + 60
-        while len(diags) < 2 and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        t0, c0 = time.monotonic(), cpu_seconds(node.pid)
-        d0 = diags[-1]
-        stop = t0 + 60 * args.minutes
-        nxt = t0
-        while time.monotonic() < stop:
-            if time.monotonic() >= nxt:
-                samples.append((time.monotonic() - t0, rss_mb(node.pid)))
-                nxt += 10.0
-            ex.spin_once(timeout_sec=0.1)
-        t1, c1 = time.monotonic(), cpu_seconds(node.pid)
-        d1 = diags[-1]
+        with started_node('soak_probe', ('-p', "record_path:=''")) as (node, ex, probe, _):
+            diags = probe.diags
+            t0, c0 = time.monotonic(), cpu_seconds(node.pid)
+            d0 = diags[-1][1]
+            stop = t0 + 60 * args.minutes
+            nxt = t0
+            while time.monotonic() < stop:
+                if time.monotonic() >= nxt:
+                    samples.append((time.monotonic() - t0, rss_mb(node.pid)))
+                    nxt += 10.0
+                ex.spin_once(timeout_sec=0.1)
+            t1, c1 = time.monotonic(), cpu_seconds(node.pid)
+            d1 = diags[-1][1]
     finally:
-        node.send_signal(signal.SIGINT)
-        node.wait(timeout=30)
-        ex.shutdown(timeout_sec=1.0)
-        probe.destroy_node()
         rclpy.try_shutdown()
     t, rss = np.array(samples).T
     half = t >= t[-1] / 2
     slope = np.polyfit(t[half], rss[half], 1)[0] * 3600.0
-    worst = max(d['level'] for d in diags[-int(60 * args.minutes):])
+    worst = max(d['level'] for _, d in diags[-int(60 * args.minutes):])
     print(f'soak of {args.minutes:g} min at real_time_factor 1 (default settings)')
     print(f'  RSS {rss[0]:.0f} -> {rss[-1]:.0f} MB; slope over the second half {slope:+.1f} MB/h '
           f'(target < 5 MB/h: {"ok" if slope < 5 else "MISSED"})')
