@@ -273,7 +273,7 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float, Vibr
     dt = 1.0 / (fs * sub)
     y = rest.copy()
     states = np.empty((i1, rotor.n_state))
-    status, done = rotor.integrate(y, dt, i1 * sub, model.unbalance_phase, target.op.speed, 0.0,
+    status, done = rotor.integrate(y, dt, i1 * sub, 0.0, target.op.speed, 0.0,
                                    system, states, sub)
     if status != 0:
         raise rotor.diverged(status, done * dt, y)

@@ -221,3 +221,31 @@ def test_bad_inputs(system):
         dy.simulate(system, -1.0)
     with pytest.raises(ValueError, match='start'):
         dy.simulate(system, 0.01, start='nowhere')
+
+
+@pytest.mark.parametrize('rotor_name', ['lumped', 'flexible'])
+def test_unbalance_phase_is_the_models(rotor_name, model):
+    """``unbalance_phase`` is part of the built system, so every path (node, analysis,
+    calibration) that integrates from the shaft's angle puts the unbalance there: a model with
+    phase phi run from shaft angle 0 is the model without it run from angle phi."""
+    from spindle_sim.core.rotor import rotor_model
+    rotor = rotor_model(rotor_name)
+    op = validate_inputs(9000, 4, 10)
+    phi = math.radians(40.0)
+    runs = []
+    for m, phase0 in ((replace(model, unbalance_phase=phi), 0.0), (model, phi)):
+        system = rotor.build(m, op)
+        y = rotor.equilibrium(system).copy()
+        out = np.empty((4000, rotor.n_state))
+        status, _ = rotor.integrate(y, 1e-5, 4000, phase0, op.speed, 0.0, system, out, 1)
+        assert status == 0
+        runs.append(rotor.probe(out))
+    scale = np.abs(runs[1] - runs[1].mean(axis=0)).max()
+    assert scale > 1e-7                                           # the unbalance moves it
+    assert np.abs(runs[0] - runs[1]).max() < 1e-6 * scale
+    # and a different phase is a different motion
+    system = rotor.build(model, op)
+    y = rotor.equilibrium(system).copy()
+    out = np.empty((4000, rotor.n_state))
+    rotor.integrate(y, 1e-5, 4000, 0.0, op.speed, 0.0, system, out, 1)
+    assert np.abs(rotor.probe(out) - runs[1]).max() > 0.1 * scale

@@ -25,7 +25,8 @@ The entries before ``I_CS_L`` are the inputs of :func:`assemble` (SI; ``series``
 the others are derived from them, per support s in {L, R}: ``cs_s`` the free play c_s of the
 support's bore (:func:`.clearance.support_table`), ``cs2_s`` = c_s^2, ``hs_s`` the width in
 s = r^2 - c_s^2 of a cell of its bore-force table and ``ihs_s`` = 1 / hs_s, ``smax_s`` the table's
-reach in s; ``inv_m_*`` = 1 / m_*.
+reach in s; ``inv_m_*`` = 1 / m_*; ``cos_phu``, ``sin_phu`` of ``phu``, the unbalance's angle
+ahead of the shaft's angle reference (the kernels' phase is the shaft's angle).
 """
 
 from __future__ import annotations
@@ -48,13 +49,14 @@ FASTMATH = {'contract', 'arcp', 'reassoc', 'nsz'}
 NSTATE = 12
 # Index of each entry of the packed parameter vector used by the compiled kernels.
 P_NAMES = ('m_r', 'm_bL', 'm_bR', 'K_rL', 'K_rR', 'C_rL', 'C_rR', 'C_bL', 'C_bR', 'clr_L',
-           'clr_R', 'k', 'n', 'n_bearings', 'series', 'unbalance', 'g', 'cs_L', 'cs_R',
+           'clr_R', 'k', 'n', 'n_bearings', 'series', 'unbalance', 'g', 'phu', 'cs_L', 'cs_R',
            'inv_m_r', 'inv_m_bL', 'inv_m_bR', 'cs2_L', 'cs2_R', 'ihs_L', 'ihs_R', 'hs_L', 'hs_R',
-           'smax_L', 'smax_R')
+           'smax_L', 'smax_R', 'cos_phu', 'sin_phu')
 P = {name: i for i, name in enumerate(P_NAMES)}
 (I_M_R, I_M_BL, I_M_BR, I_K_RL, I_K_RR, I_C_RL, I_C_RR, I_C_BL, I_C_BR, I_CLR_L, I_CLR_R, I_K, I_N,
- I_N_BEARINGS, I_SERIES, I_UNBALANCE, I_G, I_CS_L, I_CS_R, I_INV_M_R, I_INV_M_BL, I_INV_M_BR,
- I_CS2_L, I_CS2_R, I_IHS_L, I_IHS_R, I_HS_L, I_HS_R, I_SMAX_L, I_SMAX_R) = range(len(P_NAMES))
+ I_N_BEARINGS, I_SERIES, I_UNBALANCE, I_G, I_PHU, I_CS_L, I_CS_R, I_INV_M_R, I_INV_M_BL,
+ I_INV_M_BR, I_CS2_L, I_CS2_R, I_IHS_L, I_IHS_R, I_HS_L, I_HS_R, I_SMAX_L, I_SMAX_R, I_COS_PHU,
+ I_SIN_PHU) = range(len(P_NAMES))
 DIVERGENCE_LIMIT = 1e-3       # m: any displacement beyond this is not a spindle any more
 
 STATUS_OK = 0
@@ -108,6 +110,7 @@ def assemble(values: dict, k: float, n: float, gc, hc, n_bearings: int, series: 
     p[I_SMAX_L] = hs_l * table_layout(cs_l)[1]        # the tables' reach in s = r^2 - c^2
     p[I_SMAX_R] = hs_r * table_layout(cs_r)[1]
     p[I_INV_M_R], p[I_INV_M_BL], p[I_INV_M_BR] = 1 / p[I_M_R], 1 / p[I_M_BL], 1 / p[I_M_BR]
+    p[I_COS_PHU], p[I_SIN_PHU] = math.cos(p[I_PHU]), math.sin(p[I_PHU])
     return RotorSystem(params=p, gc=gc, hc=hc, tab_l=tab_l, tab_r=tab_r, speed=speed,
                        supports=supports)
 
@@ -121,8 +124,9 @@ def build_system(model: SpindleModel, op: OperatingPoint) -> RotorSystem:
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def rhs(y, c, s, omega, alpha, p, gc, hc, tab_l, tab_r):
-    """dy/dt as a 12-tuple for the state 12-tuple ``y``; (c, s) = (cos, sin) of the unbalance
-    angle. Tuples stay in registers: this is the integrator's inner loop."""
+    """dy/dt as a 12-tuple for the state 12-tuple ``y``; (c, s) = (cos, sin) of the shaft's
+    angle (the unbalance is ``phu`` ahead of it). Tuples stay in registers: this is the
+    integrator's inner loop."""
     nb = p[I_N_BEARINGS]
     series = p[I_SERIES] > 0.5
     xr, yr, xl, yl, xR, yR = y[0], y[1], y[2], y[3], y[4], y[5]
@@ -139,8 +143,10 @@ def rhs(y, c, s, omega, alpha, p, gc, hc, tab_l, tab_r):
                            hc, nb, series)
     fu = p[I_UNBALANCE]
     g = p[I_G]
-    ux = fu * (omega * omega * c - alpha * s)
-    uy = fu * (omega * omega * s + alpha * c)
+    cu = c * p[I_COS_PHU] - s * p[I_SIN_PHU]          # the unbalance's angle: phu ahead
+    su = s * p[I_COS_PHU] + c * p[I_SIN_PHU]
+    ux = fu * (omega * omega * cu - alpha * su)
+    uy = fu * (omega * omega * su + alpha * cu)
     return (vxr, vyr, vxl, vyl, vxR, vyR,
             (-fxl - fxR + ux) * p[I_INV_M_R],
             (-fyl - fyR + uy) * p[I_INV_M_R] - g,
@@ -167,8 +173,8 @@ def _axpy(y, h, k):
 def rhs_exact_at(y, phase, omega, alpha, p, gc, hc, out):
     """The right-hand side with the exact contact law (no table, any penetration), into
     ``out``: for the static equilibrium and the linearisation, outside the hot loop."""
-    c = math.cos(phase)
-    s = math.sin(phase)
+    c = math.cos(phase + p[I_PHU])                     # the unbalance's angle
+    s = math.sin(phase + p[I_PHU])
     nb = p[I_N_BEARINGS]
     series = p[I_SERIES] > 0.5
     fxl = p[I_K_RL] * (y[0] - y[2]) + p[I_C_RL] * (y[6] - y[8])
@@ -191,7 +197,8 @@ def rhs_exact_at(y, phase, omega, alpha, p, gc, hc, out):
 
 @numba.njit(cache=True)
 def rhs_at(y, phase, omega, alpha, p, gc, hc, tab_l, tab_r, out):
-    """The compiled right-hand side at unbalance angle ``phase``, into array ``out``."""
+    """The compiled right-hand side at shaft angle ``phase`` (the unbalance ``phu`` ahead),
+    into array ``out``."""
     f = rhs(_tup(y), math.cos(phase), math.sin(phase), omega, alpha, p, gc, hc, tab_l, tab_r)
     for j in range(NSTATE):
         out[j] = f[j]
@@ -201,7 +208,7 @@ def rhs_reference(t, y, system: RotorSystem, omega: float, phase0: float = 0.0,
                   alpha: float = 0.0):
     """Plain-Python right-hand side (no numba), written out again from the equations."""
     p = {name: system.params[i] for i, name in enumerate(P_NAMES)}
-    phase = phase0 + omega * t + 0.5 * alpha * t * t
+    phase = phase0 + p['phu'] + omega * t + 0.5 * alpha * t * t   # the unbalance's angle
     w = omega + alpha * t
     u = np.reshape(y[:NDOF], (3, 2))
     v = np.reshape(y[NDOF:], (3, 2))
@@ -247,7 +254,7 @@ def _small_rotation(a):
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, gc, hc, tl, tr):
-    """One classical RK4 step: (y_next, f(y)); (c_k, s_k), w_k: unbalance angle and speed at
+    """One classical RK4 step: (y_next, f(y)); (c_k, s_k), w_k: shaft angle and speed at
     t, t + dt/2, t + dt."""
     h2 = 0.5 * dt
     k1 = rhs(y, c0, s0, w0, alpha, p, gc, hc, tl, tr)
@@ -292,7 +299,7 @@ def _store(arr, k, y):
         arr[k, j] = y[j]
 
 
-RESYNC = 4096     # steps between exact re-evaluations of the unbalance angle
+RESYNC = 4096     # steps between exact re-evaluations of the shaft angle
 CHECK = 64        # steps between divergence checks (a NaN propagates, so none is missed)
 
 
@@ -300,7 +307,7 @@ CHECK = 64        # steps between divergence checks (a NaN propagates, so none i
 def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out, stride):
     """Advance ``y_arr`` (in place) by ``nsteps`` RK4 steps.
 
-    The unbalance angle is phase0 + omega t + alpha t^2 / 2 and the speed omega + alpha t (t from
+    The shaft angle is phase0 + omega t + alpha t^2 / 2 and the speed omega + alpha t (t from
     the block start). Every ``stride``-th state after a step goes to ``out[k]`` (stride 0: none).
     Returns (status, steps_done): status 0 ok, 1 NaN, 2 displacement beyond DIVERGENCE_LIMIT;
     on failure ``y_arr`` keeps the last good checked state.
@@ -575,7 +582,7 @@ class Trajectory:
     speed: float              # rad/s
     dt: float                 # s, integration step
     stride: int               # integration steps per output sample
-    phase0: float             # unbalance angle at t = 0, rad
+    phase0: float             # shaft angle at t = 0, rad (the unbalance is phu ahead)
     y_eq: np.ndarray          # static equilibrium positions (6,)
     dof_names: tuple = ('x_r', 'y_r', 'x_bL', 'y_bL', 'x_bR', 'y_bR')   # of the positions
 

@@ -30,7 +30,7 @@ def _pack(model, supports, speed: float, law, tables: bool = True) -> dyn.RotorS
                 m_bR=model.outer_ring_mass_right, K_rL=left.K_r, K_rR=right.K_r,
                 C_rL=left.C_r, C_rR=right.C_r, C_bL=left.C_b, C_bR=right.C_b,
                 clr_L=left.clearance, clr_R=right.clearance, unbalance=model.unbalance,
-                g=model.gravity)
+                g=model.gravity, phu=model.unbalance_phase)
     k, n, gc, hc, nb, series = law
     return dyn.assemble(vals, k, n, gc, hc, nb, series, speed, supports, tables=tables)
 

@@ -281,10 +281,8 @@ class Integrator:
         t = np.arange(1, n + 1) / self.fs
         angles[:] = self.phase + self.omega * t + 0.5 * alpha * t * t
         rotor = self.rotor
-        # the unbalance sits model.unbalance_phase ahead of the shaft's angle reference (the
-        # vibrometer's runout track follows the shaft angle itself)
-        phu = self.model.unbalance_phase
-        status, steps = rotor.integrate(self.y, dt, n * sub, self.phase + phu, self.omega,
+        # (the kernels take the shaft's angle: the model puts the unbalance phu ahead of it)
+        status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega,
                                         alpha, self.system, out, sub)
         if status == 0:
             return None
@@ -299,7 +297,7 @@ class Integrator:
         rest = out[good:]
         if rest.shape[0]:
             t0 = good / self.fs
-            ph = self.phase + phu + self.omega * t0 + 0.5 * alpha * t0 * t0
+            ph = self.phase + self.omega * t0 + 0.5 * alpha * t0 * t0
             status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
                                         self.omega + alpha * t0, alpha, self.system, rest, sub)
             if status != 0:

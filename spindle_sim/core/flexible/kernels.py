@@ -30,12 +30,13 @@ P_NAMES = ('unbalance', 'cs_L', 'cs2_L', 'ihs_L', 'smax_L', 'cs_R', 'cs2_R', 'ih
 (I_UNBALANCE, I_CS_L, I_CS2_L, I_IHS_L, I_SMAX_L, I_CS_R, I_CS2_R, I_IHS_R,
  I_SMAX_R) = range(len(P_NAMES))
 CHECK = 64        # steps between divergence checks
-RESYNC = 4096     # steps between exact re-evaluations of the unbalance angle
+RESYNC = 4096     # steps between exact re-evaluations of the shaft angle
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _rhs(y, c, s, omega, alpha, wg, p, AT, GT, bg, Bu, Bb, tab_l, tab_r, acc, dy):
-    """dy/dt of the state ``y`` into ``dy``; (c, s): cos, sin of the unbalance angle.
+    """dy/dt of the state ``y`` into ``dy``; (c, s): cos, sin of the shaft angle (Bu holds the
+    unbalance phase).
 
     ``AT`` is (2n, n), the transpose of Minv [K, C + w G] or of Minv [K, C]; with the latter
     ``wg`` (the stage's speed) adds the gyroscopic part from ``GT`` (n, n, transposed), else
@@ -124,7 +125,7 @@ def _status(y, p, n):
 def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r, out,
               stride):
     """Advance ``y`` in place by ``nsteps`` RK4 steps (the lumped kernel's contract: the
-    unbalance angle phase0 + omega t + alpha t^2 / 2, every ``stride``-th state into ``out``;
+    shaft angle phase0 + omega t + alpha t^2 / 2, every ``stride``-th state into ``out``;
     returns (status, steps done); on failure ``y`` keeps the last good checked state)."""
     m = y.shape[0]
     n = m // 2
@@ -248,7 +249,7 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
 
 
 def rhs_at(y, phase, omega, alpha, system) -> np.ndarray:
-    """The compiled right-hand side at unbalance angle ``phase`` (for tests)."""
+    """The compiled right-hand side at shaft angle ``phase`` (for tests)."""
     dy = np.empty_like(y)
     _rhs_at(np.asarray(y, dtype=float), math.cos(phase), math.sin(phase), omega, alpha,
             *system.kernel_args, dy)

@@ -241,6 +241,9 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
     G = T.T @ full.G @ T
     f_g = T.T @ full.f_g
     U = T.T @ full.unbalance
+    if model.unbalance_phase:  # the kernels' angle is the shaft's; the unbalance is ahead of it
+        c, s = math.cos(model.unbalance_phase), math.sin(model.unbalance_phase)
+        U = U @ np.array([[c, -s], [s, c]])
     M = 0.5 * (M + M.T)
     K = 0.5 * (K + K.T)
     Minv = np.linalg.inv(M)
