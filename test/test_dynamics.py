@@ -249,3 +249,16 @@ def test_unbalance_phase_is_the_models(rotor_name, model):
     out = np.empty((4000, rotor.n_state))
     rotor.integrate(y, 1e-5, 4000, 0.0, op.speed, 0.0, system, out, 1)
     assert np.abs(rotor.probe(out) - runs[1]).max() > 0.1 * scale
+
+
+def test_flexible_rotor_is_sized_for_the_model_it_runs(model):
+    """The flexible rotor counts its modes for the model it is made for: with a light preload
+    one more pair of modes falls under cutoff_hz, which a rotor sized for the configured model
+    refuses, and the one made for this model takes (the node and headless runs pass theirs)."""
+    from spindle_sim.core.rotor import rotor_model
+    light = replace(model, preload=22.5)
+    op = validate_inputs(10000, 4, 10)
+    with pytest.raises(ValueError, match='cutoff'):
+        rotor_model('flexible').build(light, op)
+    rotor = rotor_model('flexible', light)
+    assert rotor.build(light, op).n == rotor.n_dof > rotor_model('flexible').n_dof

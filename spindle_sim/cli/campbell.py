@@ -31,7 +31,7 @@ def cmd_campbell(args) -> int:
     if not 1 <= args.modes <= 40:
         raise ValueError(f'modes={args.modes} is outside the allowed range 1 to 40')
     model = load_model(args.config)
-    rotor = rotor_model(args.rotor)
+    rotor = rotor_model(args.rotor, model)
     res = campbell(rotor, model, speeds, args.clearance_um, args.interference_um, args.modes)
     out = dict(rotor=args.rotor, clearance_um=args.clearance_um,
                interference_um=args.interference_um, speed_rpm=res['speed_rpm'].tolist(),

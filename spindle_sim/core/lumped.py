@@ -43,6 +43,10 @@ class LumpedRotor(RotorModel):
     dof_names = dyn.DOF_NAMES
     stations = ('rotor_centre',)
 
+    def __init__(self, model=None):
+        """(``model``: taken for the interface of :func:`.rotor.rotor_model`; nothing in this
+        rotor depends on it before :meth:`build`.)"""
+
     def build(self, model, op, inner=None) -> dyn.RotorSystem:
         return _pack(model, _supports(model, op, inner), op.speed, contact_law(model))
 

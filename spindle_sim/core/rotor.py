@@ -184,14 +184,15 @@ def register(cls):
     return cls
 
 
-def rotor_model(name: str = 'lumped') -> RotorModel:
-    """The rotor model called ``name``, ValueError naming the allowed ones."""
+def rotor_model(name: str = 'lumped', model=None) -> RotorModel:
+    """The rotor model called ``name`` for the SpindleModel ``model`` (default: the configured
+    one; only the flexible rotor's size depends on it), ValueError naming the allowed ones."""
     if name not in _MODULES:
         raise ValueError(f'rotor_model={name!r}: allowed {", ".join(rotor_models())}')
     if name not in _MODELS:
         import importlib
         importlib.import_module(_MODULES[name])
-    return _MODELS[name]()
+    return _MODELS[name]() if model is None else _MODELS[name](model=model)
 
 
 def rotor_models() -> tuple:

@@ -55,7 +55,7 @@ class Simulation:
     def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
         self.sink = sink
         self.log = log
-        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR))
+        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
         self.integ = Integrator(values, model, self.rotor, log,

@@ -381,14 +381,9 @@ class FlexibleRotor(RotorModel):
     def __init__(self, geometry: Geometry | None = None, model=None):
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
-        n = self._size() if model is None else _nominal(self.geometry, model).n
+        n = _nominal_size(self.geometry, model)
         names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
         self.dof_names = names + tuple(f'q{i}' for i in range(len(names), n - 4)) + RING_NAMES
-
-    def _size(self) -> int:
-        """Reduced size at a nominal point (the basis size does not depend on the speed: the
-        modes kept are counted once, at the model's default support stiffness)."""
-        return _nominal_size(self.geometry)
 
     # -- building -------------------------------------------------------------------------
     def _supports(self, model, op, inner):
@@ -536,23 +531,16 @@ def _default_geometry() -> Geometry:
     return load_geometry()
 
 
-def _nominal(geometry: Geometry, model=None) -> FlexSystem:
-    from ..params import RPM, UM, OperatingPoint
-    if model is None:
-        return _nominal_default(geometry)
+@lru_cache(maxsize=8)
+def _nominal_size(geometry: Geometry, model=None) -> int:
+    """The reduced size for ``model`` (default: the configured one), counted at a nominal point
+    (10000 rpm, 4 µm, 10 µm): the modes kept do not depend on the operating point, unless one
+    sits at cutoff_hz (:meth:`FlexibleRotor._fit` says so)."""
+    from ..params import RPM, UM, OperatingPoint, load_model
+    model = load_model() if model is None else model
     op = OperatingPoint(speed=10000 * RPM, clearance=4 * UM, interference=10 * UM)
     sup = tuple(support_stiffness(model, side, op) for side in SIDES)
-    return reduce(model, geometry, sup, op.speed, tables=False)
-
-
-@lru_cache(maxsize=8)
-def _nominal_default(geometry: Geometry) -> FlexSystem:
-    from ..params import load_model
-    return _nominal(geometry, load_model())
-
-
-def _nominal_size(geometry: Geometry) -> int:
-    return _nominal(geometry).n
+    return reduce(model, geometry, sup, op.speed, tables=False).n
 
 
 __all__ = ['FlexibleRotor', 'FlexSystem', 'FullSystem', 'full_system', 'reduce',
