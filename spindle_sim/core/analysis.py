@@ -382,23 +382,11 @@ def steady_run(model: SpindleModel, op: OperatingPoint, duration: float = 1.0,
         raise ValueError(f'transient_s={transient!r} must be in 0 to duration_s={duration!r}')
     if op.speed <= 0:
         raise ValueError('speed_rpm must be > 0 to analyse a rotating spindle')
-    if not dt > 0:
-        raise ValueError(f'step_s={dt!r} must be positive')
     rotor = _rotor(rotor)
     station = rotor.station(station)
     system = rotor.build(model, op)
-    rest = rotor.equilibrium(system)
-    rotor.check_step(system, rest, dt)
-    y = rotor.start_state(system, start, rest)
-    nsteps = int(round(duration / dt))
-    states = np.empty((nsteps, rotor.n_state))
-    status, done = rotor.integrate(y, dt, nsteps, 0.0, op.speed, 0.0, system, states, 1)
-    if status != dyn.STATUS_OK:
-        raise rotor.diverged(status, done * dt, y)
-    nd = rotor.n_dof
-    tr = dyn.Trajectory(t=(np.arange(nsteps) + 1) * dt, states=states, speed=op.speed, dt=dt,
-                        stride=1, phase0=0.0, y_eq=np.array(rest[:nd]),
-                        dof_names=tuple(rotor.dof_names))
+    tr = rotor.simulate(system, duration, dt, start)
+    rest = np.concatenate([tr.y_eq, np.zeros(rotor.n_dof)])    # (the run's own equilibrium)
     run = SteadyRun(op, tr, transient, {}, rotor.name, station, rotor.probe_index(station))
     x, y = run.signal('x'), run.signal('y')
     f_rot = op.speed / (2 * math.pi)

@@ -20,6 +20,7 @@ method                     what it gives
 ``check_step`` /           refuse an RK4 step the linearised system cannot take / the number
 ``substeps``               of RK4 steps per sample that it can
 ``integrate``              compiled fixed-step block integrator (releases the GIL)
+``simulate``               a checked run from a start state as a Trajectory (built on it)
 ``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
 ``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
 ``probe``                  (N, 2) displacement (x, y) the probe sees at a station, from states
@@ -109,6 +110,28 @@ class RotorModel(abc.ABC):
     @abc.abstractmethod
     def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
         """(sections (S, K, n_state), extrema (S, 2, n_dof), status (S,), steps (S,))."""
+
+    def simulate(self, system, duration: float, dt: float, start='equilibrium',
+                 phase0: float = 0.0, stride: int = 1):
+        """Integrate ``duration`` s at the system's speed from ``start`` (a name of
+        :meth:`start_state` or a state), after :meth:`check_step`: a :class:`.dynamics.Trajectory`
+        of every ``stride``-th state; :meth:`diverged`'s error if the run blows up."""
+        from .dynamics import Trajectory
+        if not dt > 0:
+            raise ValueError(f'step_s={dt!r} must be positive')
+        rest = self.equilibrium(system)
+        self.check_step(system, rest, dt)
+        y = (self.start_state(system, start, rest) if isinstance(start, str)
+             else np.array(start, dtype=float))
+        nsteps = int(round(duration / dt))
+        out = np.empty((nsteps // stride, self.n_state))
+        status, done = self.integrate(y, dt, nsteps, phase0, system.speed, 0.0, system, out,
+                                      stride)
+        if status != 0:
+            raise self.diverged(status, done * dt, y)
+        return Trajectory(t=(np.arange(out.shape[0]) + 1) * dt * stride, states=out,
+                          speed=system.speed, dt=dt, stride=stride, phase0=phase0,
+                          y_eq=np.array(rest[:self.n_dof]), dof_names=tuple(self.dof_names))
 
     def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
         """Continue many cases at constant speed from ``starts`` (S, n_state): every

@@ -483,9 +483,7 @@ class FlexibleRotor(RotorModel):
             raise ValueError('speed_rpm must be > 0 for a once-per-revolution section')
 
         def one(i):
-            s = systems[i]
-            if s.tab_l.shape[0] == 0:          # built without tables (tables=False)
-                s = _with_tables(s)
+            s = _with_tables(systems[i])
             y = np.array(starts[i], dtype=float)
             st, done = kr.poincare_run(y, dt, s.speed, 0.0, n_rev, n_skip, *s.kernel_args,
                                        sections[i], extrema[i])
@@ -502,7 +500,7 @@ class FlexibleRotor(RotorModel):
     def continue_cases(self, systems, starts, dt: float, nsteps, strides, threads=None):
         """The interface's continuation, with the tables filled where the systems were built
         without them (as :meth:`run_cases` does)."""
-        systems = [_with_tables(s) if s.tab_l.shape[0] == 0 else s for s in systems]
+        systems = [_with_tables(s) for s in systems]
         return super().continue_cases(systems, starts, dt, nsteps, strides, threads)
 
     # -- the probe -------------------------------------------------------------------------------
@@ -521,6 +519,9 @@ class FlexibleRotor(RotorModel):
 
 
 def _with_tables(system: FlexSystem) -> FlexSystem:
+    """``system``, its bore-force tables filled if it was built without them (tables=False)."""
+    if system.tab_l.shape[0]:
+        return system
     k, n_exp, gc, hc, nb, series = system.law
     tabs = [support_table(c, k, n_exp, gc, hc, nb, series)[2] for c in system.clearances]
     return replace(system, tab_l=tabs[0], tab_r=tabs[1])
