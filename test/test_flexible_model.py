@@ -139,6 +139,37 @@ def test_compiled_rhs_matches_the_linear_algebra(model, rotor):
     assert dy[system.n:] == pytest.approx(acc, rel=1e-5, abs=1e-6 * np.max(np.abs(acc)))
 
 
+def test_folded_gyroscopic_operator_matches_the_per_stage_one(model, rotor):
+    """At constant speed the kernel folds w G into the damping columns once; any alpha != 0
+    adds it at each stage instead. A negligible alpha (1e-300: the same speeds, angles and
+    unbalance force to the last bit) takes the unfolded path, so both must run alike."""
+    from dataclasses import replace
+
+    from spindle_sim.core.params import GMM
+    op = _op(12000.0)
+    system = rotor.with_unbalance(rotor.build(model, op), 30 * GMM)
+    rest = rotor.equilibrium(system)
+    steps, dt = 2000, 2e-6
+    rotor.check_step(system, rest, dt)
+    n = system.n
+
+    def run(alpha, s=system):
+        y = rest.copy()
+        out = np.empty((steps, rotor.n_state))
+        assert rotor.integrate(y, dt, steps, 0.0, op.speed, alpha, s, out, 1)[0] == 0
+        return out
+
+    def error(a, b):
+        """Largest difference of positions and of velocities, relative to their motion."""
+        d, m = np.abs(a - b), np.abs(b - rest)
+        return max(d[:, :n].max() / m[:, :n].max(), d[:, n:].max() / m[:, n:].max())
+
+    folded, staged = run(0.0), run(1e-300)
+    assert error(folded, staged) < 1e-12
+    # the gyroscopic term matters over this run (so a wrong fold could not pass)
+    assert error(run(1e-300, replace(system, AG_T=0.0 * system.AG_T)), staged) > 1e-3
+
+
 def _rigid_translating(model):
     """(model, FlexibleRotor) where the flexible rotor can only translate as the lumped one does:
     a shaft 100 x stiffer, symmetric about its centre, one disk there, both bearing pairs' rows at
