@@ -220,7 +220,7 @@ def test_rigid_translating_rotor_is_the_lumped_model(model):
     pf, pl = flex.probe(of, 'centre'), lumped.probe(ol)
     motion = np.ptp(pl, axis=0)
     assert motion.min() > 1e-8                      # it does move (so this can fail)
-    assert np.max(np.abs(pf - pl), axis=0) == pytest.approx(0.0, abs=0.01 * motion.max())
+    assert np.max(np.abs(pf - pl), axis=0) == pytest.approx(0.0, abs=2e-3 * motion.max())
     # and a real spindle is not this special case: its shaft end moves differently
     real = rotor_model('flexible')
     s = real.build(model, op)
