@@ -35,8 +35,9 @@ class FigureSet:
         from .core.rotor import rotor_model
         self.model = model
         self.rotor = rotor_model(rotor)
-        nd, j = self.rotor.n_dof, self.rotor.probe_index()
-        self.jx, self.jy, self.jvx = j, j + 1, nd + j      # probe x, y, x velocity
+        j = self.rotor.probe_index()
+        self.jy = j + 1                                    # the probe's y coordinate
+        self.xl, self.yl = self.rotor.dof_names[j:j + 2]   # its labels: x_r, y_r if lumped
         self.out = Path(outdir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.quick = quick
@@ -110,8 +111,8 @@ class FigureSet:
         plots.plot_bifurcation(speeds, r.sections[:, :, self.jy], ax=axes[0],
                                title='Fig. 9 analogue: C0 4 um, dI 10 um, each speed from '
                                      'its static equilibrium')
-        plots.plot_curves(speeds, {'x_r': r.max_amplitude('x') * 1e6,
-                                   'y_r': r.max_amplitude('y') * 1e6}, marker=None,
+        plots.plot_curves(speeds, {self.xl: r.max_amplitude('x') * 1e6,
+                                   self.yl: r.max_amplitude('y') * 1e6}, marker=None,
                           xlabel='speed (rpm)', ylabel='max |displacement| (um)', ax=axes[1])
         self._save(fig, 'fig09_bifurcation.png')
         # route: motion classes against speed
@@ -120,7 +121,7 @@ class FigureSet:
         j = _first_peak(r.max_amplitude('x'))
         self._cmp('Fig. 9 first amplitude peak (first critical)', 7450.0,
                   float(speeds[j]) if j is not None else None, 'rpm',
-                  'first local maximum of max|x_r| (2X meets the ring pendulum mode)')
+                  f'first local maximum of max|{self.xl}| (2X meets the ring pendulum mode)')
         nonper = [seg for seg in route if seg['motion'] == 'quasi-periodic/chaotic']
         self._cmp('Fig. 9 first non-periodic speed', 7950.0,
                   nonper[0]['from_rpm'] if nonper else None, 'rpm')
@@ -128,7 +129,7 @@ class FigureSet:
         for (c, i), res in results.items():
             ax.plot(speeds, res.max_amplitude('y') * 1e6, lw=0.9, label=f'C0 {c:g}, dI {i:g}')
         ax.set_xlabel('speed (rpm)')
-        ax.set_ylabel('max |y_r| (um)')
+        ax.set_ylabel(f'max |{self.yl}| (um)')
         ax.set_title('Fig. 11 analogue: three fits')
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -140,9 +141,9 @@ class FigureSet:
                       float(speeds[j]) if j is not None else None, 'rpm')
             self._cmp(f'Fig. 11 peak amplitude at first critical, C0 {c:g} dI {i:g}', paper,
                       _um(res.max_amplitude('y')[j]) if j is not None else None, 'um',
-                      'max |y_r| (sag included) at the first max|x_r| peak; the paper also '
-                      'prints 26.77 um for a 4 um clearance: its values do not map uniquely '
-                      'to its three fits')
+                      f'max |{self.yl}| (sag included) at the first max|{self.xl}| peak; the '
+                      'paper also prints 26.77 um for a 4 um clearance: its values do not map '
+                      'uniquely to its three fits')
 
     def fig10(self):
         import matplotlib.pyplot as plt
@@ -155,9 +156,11 @@ class FigureSet:
             i0 = run.steady
             st = run.trajectory.states
             m = res.motions[0]
-            plots.plot_phase_poincare(st[i0, self.jx], st[i0, self.jvx],
-                                      res.sections[0][:, self.jx],
-                                      res.sections[0][:, self.jvx], ax=ax,
+            sec = res.sections[0]
+            plots.plot_phase_poincare(self.rotor.probe(st[i0])[:, 0],
+                                      self.rotor.probe_velocity(st[i0])[:, 0],
+                                      self.rotor.probe(sec)[:, 0],
+                                      self.rotor.probe_velocity(sec)[:, 0], ax=ax,
                                       title=f'{n} rpm: {m.label if m else "diverged"} '
                                             f'(paper {paper[n]})')
             self._cmp(f'Fig. 10 motion at {n} rpm', paper[n], m.label if m else 'diverged', '')
@@ -171,12 +174,12 @@ class FigureSet:
         fs = tr.sample_rate
         fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained')
         sl = run.steady
-        plots.plot_time_series(tr.t[sl][:3000], {'x_r': run.signal('x')[:3000],
-                                                 'y_r': run.signal('y')[:3000]},
+        plots.plot_time_series(tr.t[sl][:3000], {self.xl: run.signal('x')[:3000],
+                                                 self.yl: run.signal('y')[:3000]},
                                title='Fig. 12 analogue: 10000 rpm, C0 4 um, dI 10 um', ax=axes[0])
         f, ax_ = an.amplitude_spectrum(run.signal('x'), fs)
         _, ay = an.amplitude_spectrum(run.signal('y'), fs)
-        plots.plot_spectrum(f, {'x_r': ax_, 'y_r': ay}, f_rot=op.speed / (2 * math.pi),
+        plots.plot_spectrum(f, {self.xl: ax_, self.yl: ay}, f_rot=op.speed / (2 * math.pi),
                             fmax=1000, ax=axes[1])
         self._save(fig, 'fig12_time_spectrum.png')
         s = run.summary
@@ -194,7 +197,7 @@ class FigureSet:
             ax.plot(r.trajectory.t[r.steady][:2000], r.signal('y')[:2000] * 1e6, lw=0.8,
                     label=f'C0 {c:g} um')
         ax.set_xlabel('time (s)')
-        ax.set_ylabel('y_r (um)')
+        ax.set_ylabel(f'{self.yl} (um)')
         ax.set_title('Fig. 13 analogue: 10000 rpm, dI 10 um')
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -212,14 +215,14 @@ class FigureSet:
                 f, a = an.amplitude_spectrum(r.signal('x'), r.trajectory.sample_rate)
                 curves[label] = a
             plots.plot_spectrum(f, curves, f_rot=10000 / 60, fmax=600, ax=ax,
-                                title=f'Fig. 14 analogue (x_r), 10000 rpm, {title}')
+                                title=f'Fig. 14 analogue ({self.xl}), 10000 rpm, {title}')
         self._save(fig, 'fig14_spectra.png')
         self._cmp('Fig. 14a 1X at C0 10 um, dI 10 um', 7.97,
                   _um(spectra_c['C0 10 um'].summary['harmonics_x'][1.0]), 'um',
-                  'x_r (the larger direction)')
+                  f'{self.xl} (the larger direction)')
         r18 = self._steady(_op(10000, 4.0, 18.0))
         self._cmp('Fig. 14b 1X at C0 4 um, dI 18 um', 4.63,
-                  _um(r18.summary['harmonics_x'][1.0]), 'um', 'x_r')
+                  _um(r18.summary['harmonics_x'][1.0]), 'um', self.xl)
 
     def fig15_16(self):
         import matplotlib.pyplot as plt

@@ -91,6 +91,18 @@ def test_orbit_and_poincare(capsys, tmp_path):
     assert out['motion'] == 'period-1' and len(out['points_um']) == 30
 
 
+def test_figure_labels_name_the_probe_of_the_rotor(tmp_path):
+    """The figures' curves are labelled by the probe's coordinates: x_r, y_r on the lumped
+    rotor, the probe station's on the flexible one (not the lumped rotor centre's)."""
+    from spindle_sim.core.params import load_model
+    from spindle_sim.figures import FigureSet
+    model = load_model()
+    lumped = FigureSet(model, tmp_path, rotor='lumped')
+    flexible = FigureSet(model, tmp_path, rotor='flexible')
+    assert (lumped.xl, lumped.yl) == ('x_r', 'y_r')
+    assert (flexible.xl, flexible.yl) == ('x_shaft_end', 'y_shaft_end')
+    assert flexible.jy == flexible.rotor.dof_names.index('y_shaft_end')
+
 def test_bifurcation_and_fitmap_small(capsys, tmp_path):
     out = run_json(capsys, 'bifurcation', '--speed-min-rpm', '4000', '--speed-max-rpm', '6000',
                    '--speeds', '3', '--revs', '60', '--transient-revs', '30', '--no-progress',
