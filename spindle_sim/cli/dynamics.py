@@ -350,14 +350,13 @@ def cmd_poincare(args) -> int:
     res = sweep(model, [op], n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
                 dt=args.step_s, threads=1, rotor=rotor, station=station)
     pts = res.sections[0]
-    jx, nd = res.probe_index, rotor.n_dof
+    xy, v = rotor.probe(pts, station), rotor.probe_velocity(pts, station)
     row = _sweep_json(res)[0]
-    row['points_um'] = [[um(a), um(b)] for a, b in pts[:, jx:jx + 2]]
+    row['points_um'] = [[um(a), um(b)] for a, b in xy]
     row['points_shown'] = len(pts)
     if args.data:
-        row['data'] = write_data(args.data, {'x_m': pts[:, jx], 'y_m': pts[:, jx + 1],
-                                              'vx_m_s': pts[:, nd + jx],
-                                              'vy_m_s': pts[:, nd + jx + 1]})
+        row['data'] = write_data(args.data, {'x_m': xy[:, 0], 'y_m': xy[:, 1],
+                                              'vx_m_s': v[:, 0], 'vy_m_s': v[:, 1]})
     if args.output:
         from ..core.analysis import steady_run
         period = 2 * np.pi / op.speed
@@ -365,7 +364,8 @@ def cmd_poincare(args) -> int:
                          transient=min(0.5, 40 * period), dt=args.step_s, start=args.start,
                          rotor=rotor, station=station)
         st = run.trajectory.states[run.steady]
-        fig = plots.plot_phase_poincare(st[:, jx], st[:, nd + jx], pts[:, jx], pts[:, nd + jx],
+        sx, sv = rotor.probe(st, station), rotor.probe_velocity(st, station)
+        fig = plots.plot_phase_poincare(sx[:, 0], sv[:, 0], xy[:, 0], v[:, 0],
                                         title=f'{op.speed_rpm:g} rpm at {station}: '
                                               f'{row["motion"]}')
         row['output'] = plots.save(fig, args.output)
