@@ -293,9 +293,9 @@ def cmd_orbit(args) -> int:
 def _sweep_json(result, extra=None):
     """One row per case; max_abs / p2p at the probe (x, y), and for the lumped model also under
     their coordinate names (x_r, y_r) as before."""
-    import numpy as np
     rows = []
     names = result.dof_names[result.probe_index:result.probe_index + 2]
+    size = {a: (result.max_amplitude(a), result.peak_to_peak(a)) for a in 'xy'}
     for i, op in enumerate(result.ops):
         m = result.motions[i]
         row = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
@@ -305,10 +305,10 @@ def _sweep_json(result, extra=None):
                'period': m.period if m else None, 'rotor_model': result.rotor_model,
                'probe_station': result.probe_station}
         for axis, d in zip('xy', names):
-            j = result.probe_index + (axis == 'y')
-            for key in {axis, d} if d in ('x_r', 'y_r') else {axis}:
-                row[f'max_abs_{key}_um'] = um(np.max(np.abs(result.extrema[i, :, j])))
-                row[f'p2p_{key}_um'] = um(result.extrema[i, 1, j] - result.extrema[i, 0, j])
+            amplitude, p2p = size[axis]
+            for key in (axis, d) if d in ('x_r', 'y_r') else (axis,):
+                row[f'max_abs_{key}_um'] = um(amplitude[i])
+                row[f'p2p_{key}_um'] = um(p2p[i])
         if extra:
             row.update(extra(i))
         rows.append(row)
