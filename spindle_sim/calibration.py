@@ -30,6 +30,7 @@ import numpy as np
 from .core.measure import signal_summary
 from .core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
 from .engine.settings import SPEC as _SPEC
+from .engine.worker import MAX_SUBSTEPS
 
 FEATURES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'max_amplitude', 'p2p')
 PHASE_SIGMA_DEG = 1.0          # error model: a phase residual of 1 deg weighs as 1 sigma
@@ -269,7 +270,7 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float, Vibr
         i1 = i0 + int(round(target.duration * fs))
     system = rotor.build(model, target.op)
     rest = rotor.equilibrium(system)
-    sub = rotor.substeps(system, rest, 1.0 / fs, 8)
+    sub = rotor.substeps(system, rest, 1.0 / fs, MAX_SUBSTEPS)   # the node's
     dt = 1.0 / (fs * sub)
     y = rest.copy()
     states = np.empty((i1, rotor.n_state))
