@@ -65,13 +65,15 @@ PARAMS = {p.name: p for p in (
 )}
 
 
-def current(model: SpindleModel, vib) -> dict:
-    """The model's (and the vibrometer's) value of every parameter, at the edge."""
+def current(model: SpindleModel, vib, temperature_scale: float = 1.0) -> dict:
+    """The model's (and the vibrometer's) value of every parameter, at the edge;
+    ``temperature_scale`` is the node's parameter: the factor :func:`apply` puts on the model's
+    temperature rises (those of its file), which the model does not carry."""
     return {'unbalance_gmm': model.unbalance / GMM,
             'unbalance_phase_deg': math.degrees(model.unbalance_phase),
             'damping_loss_factor': model.inner_loss_factor,
             'pedestal_damping': model.outer_beta * 1e6,
-            'temperature_scale': 1.0, 'runout_um': vib.runout / UM}
+            'temperature_scale': float(temperature_scale), 'runout_um': vib.runout / UM}
 
 
 def apply(model: SpindleModel, vib, values: dict):
@@ -315,8 +317,12 @@ class CalibrationError(ValueError):
 
 
 def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, progress=None,
-              max_evaluations: int = 200) -> dict:
+              max_evaluations: int = 200, temperature_scale: float = 1.0) -> dict:
     """Fit the parameters named in ``fit`` to the non-holdout ``targets``; predict the holdouts.
+
+    ``model`` has the temperature rises of its file; ``temperature_scale`` (the node's
+    parameter, e.g. of the records' params file) scales them, as :func:`apply` does: the fit
+    starts from ``apply(model, vib, current(model, vib, temperature_scale))``.
 
     Returns fitted values, intervals, correlations, identifiability, per-feature residuals and
     predictions (SI inside, edge units in the keys)."""
@@ -329,7 +335,7 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     held = [t for t in targets if t.holdout]
     if not used:
         raise CalibrationError('every record is held out: nothing left to fit to')
-    start = current(model, vib)
+    start = current(model, vib, temperature_scale)
     start.update({k: PARAMS[k].check(v) for k, v in (initial or {}).items()})
     x0 = np.array([start[n] for n in fit], dtype=float)
     lo = np.array([PARAMS[n].low for n in fit])

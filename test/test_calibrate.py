@@ -177,3 +177,29 @@ def test_the_command_line_spells_out_the_compute_modules_names():
     from spindle_sim.cli import calibrate as cli
     assert cli.PARAM_NAMES == tuple(C.PARAMS)
     assert cli.FEATURE_NAMES == C.FEATURES
+
+
+def test_the_params_files_unbalance_and_temperature_scale_are_the_start(capsys, tmp_path):
+    """Records made with a params file (unbalance_gmm, temperature_scale): calibrate given the
+    same file starts from the model the node built from it, not from the model file's values."""
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'spindle_sim': {'ros__parameters': {
+        'unbalance_gmm': 30.0, 'temperature_scale': 1.2}}}))
+    rec = tmp_path / 'r.mcap'
+    assert main(['simulate', '--params-file', str(params), '--speed-rpm', '4000',
+                 '--clearance-um', '4', '--interference-um', '10', '--duration-s', '0.6',
+                 '--out', str(rec), '--json']) == 0
+    capsys.readouterr()
+    out = tmp_path / 'cal'
+    code, s, err = _run(capsys, rec, '--params-file', params, '--fit', 'unbalance_gmm',
+                        '--output', out)
+    assert code == 0, err
+    assert s['start'] == pytest.approx({'unbalance_gmm': 30.0})
+    assert s['fixed']['temperature_scale'] == pytest.approx(1.2)
+    assert s['fitted']['unbalance_gmm']['value'] == pytest.approx(30.0, rel=0.01)
+    base = load_model(None).temperatures
+    m = load_model(out / 'calibrated_model.yaml')
+    assert m.temperatures.inner_ring == pytest.approx(1.2 * base.inner_ring)
+    assert m.temperatures.shaft == pytest.approx(1.2 * base.shaft)
+    p = yaml.safe_load((out / 'calibrated_params.yaml').read_text())
+    assert p['spindle_sim']['ros__parameters']['temperature_scale'] == 1.0

@@ -57,7 +57,9 @@ def add_parsers(sub) -> None:
     p.add_argument('--config', metavar='YAML', default=None,
                    help='spindle model data the fit starts from (default: the packaged one)')
     p.add_argument('--params-file', metavar='YAML', default=None,
-                   help="the node's parameters of the records (vibrometer settings, seed)")
+                   help="the node's parameters of the records (vibrometer settings, "
+                        'unbalance_gmm, preload_n, temperature_scale: the start; model_config '
+                        'when no --config)')
     p.add_argument('--workers', type=int, default=None,
                    help='records simulated in parallel threads per evaluation (default: cores)')
     p.add_argument('--scheduler', metavar='tcp://HOST:PORT', default=None,
@@ -189,9 +191,14 @@ def cmd_calibrate(args) -> int:
         raise ValueError(f'--output {out_dir}: exists; give --force to replace it')
     if args.workers is not None and not 1 <= args.workers <= 256:
         raise ValueError(f'--workers={args.workers}: allowed 1 to 256')
-    model = load_model(args.config)
-    values = H.values_for(model, **(H.params_file_values(args.params_file)
-                                     if args.params_file else {}))
+    from .dynamics import _model_path
+    base = load_model(_model_path(args))
+    values = H.values_for(base, **(H.params_file_values(args.params_file)
+                                    if args.params_file else {}))
+    # the model that made the records, as the node builds it (S.model_for): the params file's
+    # unbalance_gmm and preload_n; its temperature_scale is the fit's start value (relative to
+    # the model file's temperatures), applied by the fit
+    model = S.model_for(base, dict(values, temperature_scale=1.0))
     vib = S.vibrometer_config(values)
     from ._common import rotor_from
     rotor, station = rotor_from(args)
@@ -217,7 +224,7 @@ def cmd_calibrate(args) -> int:
     t0 = time.perf_counter()
     try:
         res = C.calibrate(model, vib, targets, fit, initial, sim, progress,
-                          args.max_evaluations)
+                          args.max_evaluations, values['temperature_scale'])
     finally:
         if bar:
             bar.close()
@@ -268,12 +275,14 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
     from .. import plots
     from ..clitools import dumps
     from ..core.params import config_dir
-    base = args.config or str(config_dir() / 'spindle_model.yaml')
+    from .dynamics import _model_path
+    base = _model_path(args) or str(config_dir() / 'spindle_model.yaml')
     with open(base, encoding='utf-8') as f:
         cfg = yaml.safe_load(f)
     m = res['model']
     cfg['spindle']['unbalance'] = float(m.unbalance)
     cfg['spindle']['unbalance_phase_deg'] = float(math.degrees(m.unbalance_phase))
+    cfg['spindle']['preload'] = float(m.preload)
     cfg['damping']['inner_loss_factor'] = float(m.inner_loss_factor)
     cfg['damping']['outer_beta'] = float(m.outer_beta)
     for k in ('pedestal', 'outer_ring', 'inner_ring', 'ball', 'shaft'):
@@ -285,6 +294,7 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
     (tmp / 'calibrated_model.yaml').write_text(head + yaml.safe_dump(cfg, sort_keys=False))
     params = {'model_config': str((final / 'calibrated_model.yaml').resolve()),
               'rotor_model': rotor.name, 'probe_station': station,
+              'temperature_scale': 1.0,       # the calibrated model carries the scaled rises
               'vibrometer': {'runout_um': float(res['vibrometer'].runout * 1e6)}}
     (tmp / 'calibrated_params.yaml').write_text(
         '# ros2 run spindle_sim spindle_node --ros-args --params-file this file\n'
