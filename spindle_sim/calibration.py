@@ -316,6 +316,10 @@ class CalibrationError(ValueError):
     """A calibration that cannot be done or did not converge (one line, names the cause)."""
 
 
+class _Spent(Exception):
+    """The fit's model runs are used up."""
+
+
 def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, progress=None,
               max_evaluations: int = 200, temperature_scale: float = 1.0) -> dict:
     """Fit the parameters named in ``fit`` to the non-holdout ``targets``; predict the holdouts.
@@ -323,6 +327,10 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     ``model`` has the temperature rises of its file; ``temperature_scale`` (the node's
     parameter, e.g. of the records' params file) scales them, as :func:`apply` does: the fit
     starts from ``apply(model, vib, current(model, vib, temperature_scale))``.
+
+    ``max_evaluations``: model runs (features of every fitted target, once) the fit may make,
+    the forward-difference Jacobian's (one per fitted parameter) included; the predictions at
+    the optimum come on top.
 
     Returns fitted values, intervals, correlations, identifiability, per-feature residuals and
     predictions (SI inside, edge units in the keys)."""
@@ -347,7 +355,11 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     def at(x):
         return apply(model, vib, dict(fixed, **dict(zip(fit, map(float, x)))))
 
+    runs0 = sim.evaluations
+
     def fun(x):
+        if sim.evaluations - runs0 >= max_evaluations:   # the Jacobian's runs count too
+            raise _Spent
         m, v = at(x)
         r = residuals(used, sim.features(m, v, used))
         if progress:
@@ -383,11 +395,14 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     try:
         res = least_squares(fun_cached, x0, jac=jac_cached, bounds=(lo, hi), x_scale=scale,
                             max_nfev=max_evaluations, method='trf')
+    except _Spent:
+        raise CalibrationError(f'the fit did not converge in {max_evaluations} model runs '
+                               '(--max-evaluations)') from None
     except ValueError as e:                 # a divergence inside the model, or bad input
         raise CalibrationError(f'the fit stopped: {e}') from None
     if res.status <= 0:
-        raise CalibrationError(f'the fit did not converge in {res.nfev} evaluations '
-                               f'({res.message})')
+        raise CalibrationError(f'the fit did not converge in {sim.evaluations - runs0} model '
+                               f'runs ({res.message})')
     x = res.x
     J = res.jac * scale                       # per unit of each parameter's scale
     m_, p_ = J.shape

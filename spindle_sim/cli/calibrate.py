@@ -65,7 +65,9 @@ def add_parsers(sub) -> None:
     p.add_argument('--scheduler', metavar='tcp://HOST:PORT', default=None,
                    help='a running Dask scheduler: one task per record and evaluation')
     p.add_argument('--max-evaluations', type=int, default=200,
-                   help='model evaluations allowed before giving up (200)')
+                   help='model runs (every fitted record simulated once; the Jacobian '
+                        'takes one per fitted parameter) allowed to the fit before giving up '
+                        '(200); the progress bar counts them')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     rotor_args(p, DEFAULT_ROTOR)
     json_arg(p)
@@ -215,12 +217,12 @@ def cmd_calibrate(args) -> int:
     bar = None
     if not args.no_progress and not args.json and sys.stderr.isatty():
         from tqdm import tqdm
-        bar = tqdm(total=args.max_evaluations, desc='calibrate', unit='eval', file=sys.stderr)
+        bar = tqdm(total=args.max_evaluations, desc='calibrate', unit='run', file=sys.stderr)
 
     def progress(n, ssr):
         if bar:
             bar.update(1)
-            bar.set_postfix_str(f'cost {0.5 * ssr:.4g}, {sim.seconds[-1]:.2f} s/eval')
+            bar.set_postfix_str(f'cost {0.5 * ssr:.4g}, {sim.seconds[-1]:.2f} s/run')
     t0 = time.perf_counter()
     try:
         res = C.calibrate(model, vib, targets, fit, initial, sim, progress,
