@@ -49,22 +49,33 @@ def test_synthetic_truth_is_recovered_and_held_out_speeds_predicted(records, cap
     assert code == 0, err
     f = s['fitted']
     assert s['identifiable'] and not s['warnings']
-    assert f['unbalance_gmm']['value'] == pytest.approx(35.0, rel=0.05)
-    assert abs(f['unbalance_phase_deg']['value'] - 40.0) <= 3.0
-    assert f['damping_loss_factor']['value'] == pytest.approx(0.02, rel=0.05)
-    for v in f.values():                       # an interval around each value
-        assert v['ci95'][0] < v['value'] < v['ci95'][1]
+    # achieved: 34.998 g mm, 40.024 deg, 0.02025 (MODEL.md section 7)
+    assert f['unbalance_gmm']['value'] == pytest.approx(35.0, rel=1e-3)
+    assert abs(f['unbalance_phase_deg']['value'] - 40.0) <= 0.1
+    assert f['damping_loss_factor']['value'] == pytest.approx(0.02, rel=0.03)
+    # the truth inside the 95 % intervals of unbalance and loss factor; the angle's interval
+    # (+-0.015 deg) is narrower than its error (0.024 deg: a bias the error model does not
+    # hold), so for it only a width
+    for n in ('unbalance_gmm', 'damping_loss_factor'):
+        lo, hi = f[n]['ci95']
+        assert lo < TRUTH[n] < hi, (n, f[n])
+    lo, hi = f['unbalance_phase_deg']['ci95']
+    assert lo < f['unbalance_phase_deg']['value'] < hi and 0 < hi - lo <= 0.1
     # started from the model's defaults, not from anything the records carry
     assert s['start'] == pytest.approx({'unbalance_gmm': 20.0, 'unbalance_phase_deg': 0.0,
                                         'damping_loss_factor': 0.01})
-    # the held-out speeds, predicted within 5 % (amplitudes) / 3 deg (phases)
+    # the held-out speeds, predicted within 0.5 % (amplitudes above 0.1 um; achieved 0.09 %),
+    # 3 % (below, near the vibrometer's noise floor; achieved 1.05 %), 0.3 deg (phases;
+    # achieved 0.07 deg)
     held = s['holdout']
     assert {r['speed_rpm'] for r in held} == set(HOLDOUT_SPEEDS)
     for r in held:
         if r['unit'] == 'deg':
-            assert abs(r['error']) <= 3.0, r
-        elif r['measured'] > 0.1:             # above the vibrometer's noise floor
-            assert abs(r['pct_error']) <= 5.0, r
+            assert abs(r['error']) <= 0.3, r
+        elif r['measured'] > 0.1:
+            assert abs(r['pct_error']) <= 0.5, r
+        else:
+            assert abs(r['pct_error']) <= 3.0, r
     assert len(np.array(s['correlation'])) == 3
     # the calibrated model: --config of every command and the node's model_config accept it
     names = {p.name for p in out.iterdir()}
@@ -203,3 +214,37 @@ def test_the_params_files_unbalance_and_temperature_scale_are_the_start(capsys, 
     assert m.temperatures.shaft == pytest.approx(1.2 * base.shaft)
     p = yaml.safe_load((out / 'calibrated_params.yaml').read_text())
     assert p['spindle_sim']['ros__parameters']['temperature_scale'] == 1.0
+
+
+def test_a_near_null_direction_is_reported_with_more_features_than_parameters():
+    """The singular-value check, on its own: features that depend on unbalance x loss factor
+    only (a stand-in for the model: every physical case tried, e.g. both from 1X amplitudes at
+    1000 and 1500 rpm, is separable, smallest / largest singular value 0.13 to 0.54), four
+    features for two parameters, so the count rule does not apply."""
+    from spindle_sim import calibration as C
+    from spindle_sim.core.params import RPM, OperatingPoint
+    from spindle_sim.engine import headless as H
+    from spindle_sim.engine import settings as S
+
+    class ProductOnly:
+        evaluations = 0
+        seconds = []
+
+        def features(self, model, vib, targets):
+            self.evaluations += 1
+            k = model.unbalance / GMM * model.inner_loss_factor
+            return [{('amplitude_1x', 'x'): 1e-7 * k * t.op.speed} for t in targets]
+
+    model = load_model(None)
+    vib = S.vibrometer_config(H.values_for(model))
+    targets = [C.Target(f'{n}', OperatingPoint(n * RPM, 4e-6, 10e-6),
+                        {('amplitude_1x', 'x'): 1e-7 * 35.0 * 0.02 * n * RPM})
+               for n in (2000, 3000, 4000, 5000)]
+    res = C.calibrate(model, vib, targets, ['unbalance_gmm', 'damping_loss_factor'],
+                      sim=ProductOnly())
+    assert res['dof'] == 2
+    assert res['identifiable'] is False
+    assert len(res['warnings']) == 1 and 'move the features together' in res['warnings'][0]
+    assert 'unbalance_gmm and damping_loss_factor' in res['warnings'][0]
+    assert all(v['ci95'] is None and not v['identifiable'] for v in res['fitted'].values())
+    assert res['correlation'] is None
