@@ -2,9 +2,10 @@
 
 Records of the node's vibrometer (noise on, seeded) from a model with unbalance 35 g mm, phase
 40 deg, loss factor 0.02, 0.6 s each; ``spindle-sim calibrate`` of the three from the model's
-defaults with the default (flexible) rotor. Printed: wall time (target <= 60 s), evaluations,
-seconds per evaluation, the recovered values; then the same with 1 and 2 worker threads and with
-5 speeds, as ratios to the first run.
+defaults with the default (flexible) rotor, 5000 and 6000 rpm held out. Printed: wall time
+(target <= 60 s), model runs, seconds per run, the recovered values, the hold-outs' prediction
+errors (amplitudes in %, 1X phases in deg); then the same with 1 worker thread instead of 2 and
+with all 5 speeds fitted (none held out), as ratios to the first run.
 
     .venv/bin/python bench/bench_calibrate.py
 """
@@ -35,12 +36,31 @@ def quiet(argv):
     return buf.getvalue()
 
 
-def calibrate(d, speeds, workers):
+def calibrate(d, speeds, workers, holdout=()):
     t = time.perf_counter()
-    out = json.loads(quiet(['calibrate', *[str(d / f'r{n}.mcap') for n in speeds], '--fit', FIT,
-                            '--output', str(d / f'out-{len(speeds)}-{workers}'), '--json',
-                            '--no-progress', '--workers', str(workers)]))
+    hold = ['--holdout-speeds', *map(str, holdout)] if holdout else []
+    out = json.loads(quiet(['calibrate', *[str(d / f'r{n}.mcap') for n in speeds + holdout],
+                            '--fit', FIT, *hold, '--output',
+                            str(d / f'out-{len(speeds)}-{workers}'), '--json', '--no-progress',
+                            '--workers', str(workers)]))
     return time.perf_counter() - t, out
+
+
+def holdout_lines(rows):
+    """The hold-out prediction errors, per speed and feature, and the largest of each kind."""
+    out = []
+    for r in rows:
+        err = (f'{r["error"]:+.3f} deg' if r['unit'] == 'deg' else
+               f'{r["pct_error"]:+.3f} %')
+        out.append(f'  held out {r["speed_rpm"]:g} rpm {r["feature"]} {r["axis"]}: measured '
+                   f'{r["measured"]:.4g} {r["unit"]}, error {err}')
+    amp = [r for r in rows if r['unit'] == 'um']
+    big = [abs(r['pct_error']) for r in amp if r['measured'] > 0.1]
+    small = [abs(r['pct_error']) for r in amp if r['measured'] <= 0.1]
+    ph = [abs(r['error']) for r in rows if r['unit'] == 'deg']
+    out.append(f'  hold-outs, largest errors: amplitudes above 0.1 um {max(big, default=0):.3f} %'
+               f', below {max(small, default=0):.3f} %; 1X phases {max(ph, default=0):.3f} deg')
+    return out
 
 
 def main_() -> int:
@@ -56,10 +76,10 @@ def main_() -> int:
             quiet(['simulate', '--config', str(d / 'truth.yaml'), '--speed-rpm', str(n),
                    '--clearance-um', '4', '--interference-um', '10', '--duration-s', '0.6',
                    '--out', str(d / f'r{n}.mcap'), '--json'])
-        runs = [(speeds[:3], 2), (speeds[:3], 1), (speeds, 2)]
+        runs = [(speeds[:3], 2, speeds[3:]), (speeds[:3], 1, speeds[3:]), (speeds, 2, ())]
         base = None
-        for sp, w in runs:
-            wall, out = calibrate(d, sp, w)
+        for sp, w, held in runs:
+            wall, out = calibrate(d, sp, w, held)
             base = base or wall
             f = {k: round(v['value'], 4) for k, v in out['fitted'].items()}
             print(f'{len(sp)} speeds, {w} worker(s): {wall:6.1f} s ({wall / base:.2f} x the '
@@ -67,6 +87,8 @@ def main_() -> int:
                   f' s; fitted {f}' + ('   (target <= 60 s: '
                                       f'{"ok" if wall <= 60 else "MISSED"})' if wall == base
                                       else ''))
+            if held and wall == base:
+                print('\n'.join(holdout_lines(out['holdout'])))
     return 0
 
 
