@@ -29,6 +29,7 @@ import numpy as np
 
 from .core.measure import signal_summary
 from .core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
+from .core.vibrometer import Vibrometer
 from .engine.settings import SPEC as _SPEC
 from .engine.worker import MAX_SUBSTEPS
 
@@ -232,10 +233,9 @@ class Simulator:
         """(t, x, y) of the simulated vibrometer over the target's window: its expected value,
         without the random noise and without the 1 nm quantization (a step function of the
         parameters, which would make every finite-difference derivative noise)."""
-        from .core.vibrometer import Vibrometer
         return _simulate(self.rotor, self.station, model,
                          replace(vib, enable_noise=False, enable_quantization=False), target,
-                         self.transient, Vibrometer)
+                         self.transient)
 
     def features(self, model, vib, targets) -> list:
         import time
@@ -263,7 +263,7 @@ def _features_task(sim: Simulator, model, vib, target: Target) -> dict:
     return features_of(s, sorted({k for k, _ in target.features}))
 
 
-def _simulate(rotor, station, model, vib, target: Target, transient: float, Vibrometer):
+def _simulate(rotor, station, model, vib, target: Target, transient: float):
     fs = target.sample_rate
     if target.window is not None:
         i0, i1 = int(round(target.window[0] * fs)), int(round(target.window[1] * fs))

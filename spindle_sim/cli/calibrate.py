@@ -183,7 +183,7 @@ def cmd_calibrate(args) -> int:
     from pathlib import Path
 
     from .. import calibration as C
-    from ..core.params import load_model
+    from ..core.params import check_range, load_model
     from ..engine import headless as H
     from ..engine import settings as S
     fit = _names(args.fit, PARAM_NAMES, '--fit')
@@ -191,8 +191,8 @@ def cmd_calibrate(args) -> int:
     out_dir = Path(args.output)
     if out_dir.exists() and not args.force:
         raise ValueError(f'--output {out_dir}: exists; give --force to replace it')
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise ValueError(f'--workers={args.workers}: allowed 1 to 256')
+    if args.workers is not None:
+        check_range('workers', args.workers, 1, 256, '')
     from .dynamics import _model_path
     base = load_model(_model_path(args))
     values = H.values_for(base, **(H.params_file_values(args.params_file)
