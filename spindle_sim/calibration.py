@@ -29,7 +29,9 @@ import numpy as np
 
 from .core.measure import signal_summary
 from .core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
+from .core.vibrometer import Vibrometer
 from .engine.settings import SPEC as _SPEC
+from .engine.worker import MAX_SUBSTEPS
 
 FEATURES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'max_amplitude', 'p2p')
 PHASE_SIGMA_DEG = 1.0          # error model: a phase residual of 1 deg weighs as 1 sigma
@@ -64,13 +66,15 @@ PARAMS = {p.name: p for p in (
 )}
 
 
-def current(model: SpindleModel, vib) -> dict:
-    """The model's (and the vibrometer's) value of every parameter, at the edge."""
+def current(model: SpindleModel, vib, temperature_scale: float = 1.0) -> dict:
+    """The model's (and the vibrometer's) value of every parameter, at the edge;
+    ``temperature_scale`` is the node's parameter: the factor :func:`apply` puts on the model's
+    temperature rises (those of its file), which the model does not carry."""
     return {'unbalance_gmm': model.unbalance / GMM,
             'unbalance_phase_deg': math.degrees(model.unbalance_phase),
             'damping_loss_factor': model.inner_loss_factor,
             'pedestal_damping': model.outer_beta * 1e6,
-            'temperature_scale': 1.0, 'runout_um': vib.runout / UM}
+            'temperature_scale': float(temperature_scale), 'runout_um': vib.runout / UM}
 
 
 def apply(model: SpindleModel, vib, values: dict):
@@ -229,10 +233,9 @@ class Simulator:
         """(t, x, y) of the simulated vibrometer over the target's window: its expected value,
         without the random noise and without the 1 nm quantization (a step function of the
         parameters, which would make every finite-difference derivative noise)."""
-        from .core.vibrometer import Vibrometer
         return _simulate(self.rotor, self.station, model,
                          replace(vib, enable_noise=False, enable_quantization=False), target,
-                         self.transient, Vibrometer)
+                         self.transient)
 
     def features(self, model, vib, targets) -> list:
         import time
@@ -260,7 +263,7 @@ def _features_task(sim: Simulator, model, vib, target: Target) -> dict:
     return features_of(s, sorted({k for k, _ in target.features}))
 
 
-def _simulate(rotor, station, model, vib, target: Target, transient: float, Vibrometer):
+def _simulate(rotor, station, model, vib, target: Target, transient: float):
     fs = target.sample_rate
     if target.window is not None:
         i0, i1 = int(round(target.window[0] * fs)), int(round(target.window[1] * fs))
@@ -269,7 +272,7 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float, Vibr
         i1 = i0 + int(round(target.duration * fs))
     system = rotor.build(model, target.op)
     rest = rotor.equilibrium(system)
-    sub = rotor.substeps(system, rest, 1.0 / fs, 8)
+    sub = rotor.substeps(system, rest, 1.0 / fs, MAX_SUBSTEPS)   # the node's
     dt = 1.0 / (fs * sub)
     y = rest.copy()
     states = np.empty((i1, rotor.n_state))
@@ -313,9 +316,21 @@ class CalibrationError(ValueError):
     """A calibration that cannot be done or did not converge (one line, names the cause)."""
 
 
+class _Spent(Exception):
+    """The fit's model runs are used up."""
+
+
 def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, progress=None,
-              max_evaluations: int = 200) -> dict:
+              max_evaluations: int = 200, temperature_scale: float = 1.0) -> dict:
     """Fit the parameters named in ``fit`` to the non-holdout ``targets``; predict the holdouts.
+
+    ``model`` has the temperature rises of its file; ``temperature_scale`` (the node's
+    parameter, e.g. of the records' params file) scales them, as :func:`apply` does: the fit
+    starts from ``apply(model, vib, current(model, vib, temperature_scale))``.
+
+    ``max_evaluations``: model runs (features of every fitted target, once) the fit may make,
+    the forward-difference Jacobian's (one per fitted parameter) included; the predictions at
+    the optimum come on top.
 
     Returns fitted values, intervals, correlations, identifiability, per-feature residuals and
     predictions (SI inside, edge units in the keys)."""
@@ -328,7 +343,7 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     held = [t for t in targets if t.holdout]
     if not used:
         raise CalibrationError('every record is held out: nothing left to fit to')
-    start = current(model, vib)
+    start = current(model, vib, temperature_scale)
     start.update({k: PARAMS[k].check(v) for k, v in (initial or {}).items()})
     x0 = np.array([start[n] for n in fit], dtype=float)
     lo = np.array([PARAMS[n].low for n in fit])
@@ -340,7 +355,11 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     def at(x):
         return apply(model, vib, dict(fixed, **dict(zip(fit, map(float, x)))))
 
+    runs0 = sim.evaluations
+
     def fun(x):
+        if sim.evaluations - runs0 >= max_evaluations:   # the Jacobian's runs count too
+            raise _Spent
         m, v = at(x)
         r = residuals(used, sim.features(m, v, used))
         if progress:
@@ -376,11 +395,14 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     try:
         res = least_squares(fun_cached, x0, jac=jac_cached, bounds=(lo, hi), x_scale=scale,
                             max_nfev=max_evaluations, method='trf')
+    except _Spent:
+        raise CalibrationError(f'the fit did not converge in {max_evaluations} model runs '
+                               '(--max-evaluations)') from None
     except ValueError as e:                 # a divergence inside the model, or bad input
         raise CalibrationError(f'the fit stopped: {e}') from None
     if res.status <= 0:
-        raise CalibrationError(f'the fit did not converge in {res.nfev} evaluations '
-                               f'({res.message})')
+        raise CalibrationError(f'the fit did not converge in {sim.evaluations - runs0} model '
+                               f'runs ({res.message})')
     x = res.x
     J = res.jac * scale                       # per unit of each parameter's scale
     m_, p_ = J.shape
