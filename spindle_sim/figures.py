@@ -34,7 +34,7 @@ class FigureSet:
                  rotor: str = 'lumped'):
         from .core.rotor import rotor_model
         self.model = model
-        self.rotor = rotor_model(rotor)
+        self.rotor = rotor_model(rotor, model)
         j = self.rotor.probe_index()
         self.jy = j + 1                                    # the probe's y coordinate
         self.xl, self.yl = self.rotor.dof_names[j:j + 2]   # its labels: x_r, y_r if lumped

@@ -52,10 +52,11 @@ def rotor_args(p, default: str) -> None:
                         'rear_bearing)')
 
 
-def rotor_from(args):
-    """(RotorModel, station) of --rotor / --probe-station, ValueError naming the allowed."""
+def rotor_from(args, model=None):
+    """(RotorModel for ``model``, station) of --rotor / --probe-station, ValueError naming the
+    allowed."""
     from ..core.rotor import rotor_model
-    rotor = rotor_model(args.rotor)
+    rotor = rotor_model(args.rotor, model)
     return rotor, rotor.station(args.probe_station)
 
 

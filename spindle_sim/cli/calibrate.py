@@ -203,7 +203,7 @@ def cmd_calibrate(args) -> int:
     model = S.model_for(base, dict(values, temperature_scale=1.0))
     vib = S.vibrometer_config(values)
     from ._common import rotor_from
-    rotor, station = rotor_from(args)
+    rotor, station = rotor_from(args, model)
     targets = _targets(args, fit)
     client = None
     if args.scheduler:

@@ -85,7 +85,7 @@ def _steady(args):
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
-    rotor, station = rotor_from(args)
+    rotor, station = rotor_from(args, model)
     return model, op, steady_run(model, op, duration=args.duration_s, transient=transient,
                                  dt=args.step_s, start=args.start, rotor=rotor,
                                  station=station)
@@ -324,7 +324,7 @@ def _run_sweep(args, model, ops, desc):
     from ..core.analysis import sweep
     _check_step(args)
     check_threads(args)
-    rotor, station = rotor_from(args)
+    rotor, station = rotor_from(args, model)
     bar, update = progress(len(ops), not args.no_progress and len(ops) > 1
                             and sys.stderr.isatty() and not args.json, desc)
     try:
@@ -346,7 +346,7 @@ def cmd_poincare(args) -> int:
     _check_step(args)
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
-    rotor, station = rotor_from(args)
+    rotor, station = rotor_from(args, model)
     res = sweep(model, [op], n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
                 dt=args.step_s, threads=1, rotor=rotor, station=station)
     pts = res.sections[0]

@@ -105,7 +105,7 @@ def evaluate_batch(model, points, settings: Settings, threads=None) -> list:
         n, c, i = point_key(p)
         cells.setdefault((n, i), []).append(c)
     rows = []
-    rotor = rotor_model(settings.rotor)
+    rotor = rotor_model(settings.rotor, model)
     station = settings.probe_station or None
     for (n, i), cs in cells.items():
         ops = [validate_inputs(n, c, i) for c in cs]
@@ -147,7 +147,7 @@ def tail_revolutions(motion, tail_revs: int) -> int:
 def one_x(model, ops, res, settings: Settings, threads=None, rotor=None):
     """(amplitudes (S, 2) m of 1X at the probe; tail revolutions (S,)) continuing each case of
     ``res`` from its last section state. NaN where the run or its continuation failed."""
-    rotor = rotor_model(settings.rotor) if rotor is None else rotor
+    rotor = rotor_model(settings.rotor, model) if rotor is None else rotor
     S = len(ops)
     systems = rotor.build_many(model, ops, tables=False)      # the same systems as the sweep's
     omegas = np.array([op.speed for op in ops])
