@@ -1,5 +1,10 @@
-"""``spindle-sim calibrate``: fit unbalance, damping, temperatures or runout to measured records,
-predict the held-out ones, write a calibrated model (compute in :mod:`spindle_sim.calibration`)."""
+"""``spindle-sim calibrate``: fit unbalance, damping, temperatures, runout or the bearing fits to
+measured records and critical speeds, predict the held-out ones, write a calibrated model (compute
+in :mod:`spindle_sim.calibration`).
+
+Exit status: 0 the model fits (or is fitted exactly, or the ranges give a set), 3 it does not fit
+the data or a measured value is out of its reach (the output folder is written all the same), 2
+bad input or a fit that cannot be done (no output), 1 a file error."""
 
 from __future__ import annotations
 
@@ -9,26 +14,55 @@ from ..core import DEFAULT_ROTOR
 from ._common import json_arg, rotor_args
 
 PARAM_NAMES = ('unbalance_gmm', 'unbalance_phase_deg', 'damping_loss_factor',
-               'pedestal_damping', 'temperature_scale', 'runout_um')   # calibration.PARAMS
-FEATURE_NAMES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'max_amplitude', 'p2p')
+               'pedestal_damping', 'temperature_scale', 'runout_um', 'clearance_um',
+               'interference_um')   # calibration.PARAMS
+FEATURE_NAMES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'zero_peak', 'max_amplitude',
+                 'p2p')
+EXIT_DOES_NOT_FIT = 3               # calibration.EXIT_DOES_NOT_FIT
 
 
 def add_parsers(sub) -> None:
+    import argparse
     p = sub.add_parser(
-        'calibrate', help='fit unbalance, damping, temperatures or runout to measured data',
+        'calibrate', help='fit unbalance, damping, temperatures, runout or the fits to '
+                          'measured data and critical speeds',
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Fit the parameters named in --fit to the features (1X amplitude and '
-                    'phase, 2X, max amplitude, p-p; per direction and speed) of measured '
-                    "records, every other parameter fixed at the model's value; predict the "
-                    'records held out; write the fitted values with confidence intervals, the '
-                    'residuals, overlays and a calibrated model YAML into --output.')
-    p.add_argument('files', nargs='+', metavar='MEASURED',
+                    'phase, 2X, 0-peak, max amplitude, p-p;\nper direction and speed) of '
+                    'measured records and to critical speeds (--critical-speeds-rpm),\nevery '
+                    "other parameter fixed at the model's value: a global stage over the "
+                    'bounds, then least squares;\npredict the records held out; write the '
+                    'fitted values with confidence intervals, the residuals,\noverlays and a '
+                    'calibrated model YAML into --output.',
+        epilog='exit status: 0 the model fits (or is fitted exactly: as many features as '
+               'parameters; or\n  critical ranges alone give a set of values), 3 the model '
+               'does not fit the data (reduced\n  chi-square or the largest residual beyond '
+               'the error model, a critical range missed) or a\n  measured value is out of '
+               'its reach within the bounds: --output is written, no interval;\n  2 bad '
+               'input or a fit that cannot be done; 1 a file error.')
+    p.add_argument('files', nargs='*', metavar='MEASURED',
                    help='records analyze reads (our MCAP, CSV from a data recorder) or a CSV '
                         'table with speed_rpm and any of amplitude_1x_um, phase_1x_deg, '
                         'amplitude_2x_um, max_amplitude_um, p2p_um (suffix _x / _y for one '
-                        'direction, none for the larger)')
+                        'direction, none for the larger); optional with critical speeds')
     p.add_argument('--fit', required=True, metavar='NAME[,NAME...]',
                    help=f'parameters to fit: {", ".join(PARAM_NAMES)} (pedestal_damping: '
-                        'beta_b in us)')
+                        'beta_b in us; clearance_um radial, interference_um diametral, '
+                        "bounded by the model file's tolerance classes)")
+    p.add_argument('--bounds', action='append', default=[], metavar='NAME=LO:HI',
+                   help='narrow the bounds of a fitted parameter (default: its validator '
+                        "range; for the fits the model file's tolerance classes)")
+    p.add_argument('--critical-speeds-rpm', nargs='+', default=(), metavar='[ORDER:]LO-HI',
+                   help="critical speeds as ranges: the model's k-th crossing of the 1X line "
+                        '(default order) or of the 2X line (2X:LO-HI) lies in LO-HI rpm; zero '
+                        'residual inside, the distance outside scaled by the width')
+    p.add_argument('--critical-speeds-from', metavar='CSV[:COLUMN]', default=None,
+                   help='critical speeds located in an amplitude-vs-speed table (its local '
+                        'maxima, +- half the speed spacing, as 1X crossings)')
+    p.add_argument('--global-samples', type=int, default=None, metavar='N',
+                   help='points of the global stage (Latin hypercube over the bounds, run in '
+                        'parallel) before the least squares (default 4 + 4 per parameter; '
+                        '0: none)')
     p.add_argument('--output', required=True, metavar='DIR',
                    help='folder for calibration.json, calibrated_model.yaml, '
                         'calibrated_params.yaml and the PNGs (written whole or not at all)')
@@ -45,9 +79,11 @@ def add_parsers(sub) -> None:
     p.add_argument('--speed-rpm', type=float, nargs='+', default=None, metavar='RPM',
                    help='speed of each record, or one for all (default: from the recording)')
     p.add_argument('--clearance-um', type=float, default=None, metavar='UM',
-                   help='clearance fit of records that do not carry it (our MCAP does)')
+                   help='clearance fit of records that do not carry it (our MCAP does) and of '
+                        "the Campbell diagram (default: the model file's, if it has one)")
     p.add_argument('--interference-um', type=float, default=None, metavar='UM',
-                   help='interference fit of records that do not carry it (our MCAP does)')
+                   help='interference fit of records that do not carry it (our MCAP does) and '
+                        "of the Campbell diagram (default: the model file's, if it has one)")
     p.add_argument('--t-start-s', type=float, default=0.3, metavar='S',
                    help='transient skipped at the start of each record (0.3)')
     p.add_argument('--duration-s', type=float, default=None, metavar='S',
@@ -96,6 +132,22 @@ def _initial(items):
     return out
 
 
+def _bounds(items, fit):
+    out = {}
+    for it in items:
+        name, sep, rng = it.partition('=')
+        lo, colon, hi = rng.partition(':')
+        try:
+            if not sep or not colon:
+                raise ValueError
+            out[name] = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError(f'--bounds {it!r}: give NAME=LO:HI') from None
+        if name not in fit:
+            raise ValueError(f'--bounds {it!r}: {name} is not fitted (--fit {",".join(fit)})')
+    return out
+
+
 def _recorded(path):
     """(speed_rpm, clearance_um, interference_um) our recording wrote into /diagnostics."""
     from ..io.mcap_reader import iter_messages
@@ -121,7 +173,7 @@ def _is_table(path):
     return 'speed_rpm' in [c.strip() for c in head.split(',')]
 
 
-def _targets(args, fit):
+def _targets(args, fit, nominal=None):
     from pathlib import Path
 
     from .. import calibration as C
@@ -137,13 +189,17 @@ def _targets(args, fit):
     if args.duration_s is not None:
         check_range('duration_s', args.duration_s, 1e-3, 3600.0, 's')
 
+    nominal = nominal or {}
+
     def op(n, c=None, i=None):
         c = args.clearance_um if c is None else c
         i = args.interference_um if i is None else i
+        c = nominal.get('clearance_um') if c is None else c
+        i = nominal.get('interference_um') if i is None else i
         missing = [f for f, v in (('--clearance-um', c), ('--interference-um', i)) if v is None]
         if missing:
-            raise ValueError(f'the operating point needs {" and ".join(missing)} (the record '
-                             'does not carry it)')
+            raise ValueError(f'the operating point needs {" and ".join(missing)} (neither the '
+                             'record nor the model file carries it)')
         return validate_inputs(n, c, i)
 
     out = []
@@ -169,7 +225,7 @@ def _targets(args, fit):
     for t in out:
         t.holdout = any(abs(t.speed_rpm - h) <= 0.5 for h in args.holdout_speeds)
     unknown = [h for h in args.holdout_speeds if not any(abs(t.speed_rpm - h) <= 0.5
-                                                          for t in out)]
+                                                          for t in out)] if out else []
     if unknown:
         raise ValueError(f'--holdout-speeds {unknown[0]:g}: no record at that speed (records at '
                          + ', '.join(f'{t.speed_rpm:g}' for t in out) + ' rpm)')
@@ -188,6 +244,18 @@ def cmd_calibrate(args) -> int:
     from ..engine import settings as S
     fit = _names(args.fit, PARAM_NAMES, '--fit')
     initial = _initial(args.initial)
+    bounds = _bounds(args.bounds, fit)
+    critical = C.parse_critical(args.critical_speeds_rpm)
+    if args.critical_speeds_from:
+        path, _, col = args.critical_speeds_from.partition(':')
+        if not Path(path).is_file():
+            raise FileNotFoundError(2, 'no such file', path)
+        critical += C.table_peaks(path, col or None)
+    if not args.files and not critical:
+        raise ValueError('calibrate needs measured records (MEASURED...) or critical speeds '
+                         '(--critical-speeds-rpm, --critical-speeds-from)')
+    if args.global_samples is not None:
+        check_range('global_samples', args.global_samples, 0, 1000, '')
     out_dir = Path(args.output)
     if out_dir.exists() and not args.force:
         raise ValueError(f'--output {out_dir}: exists; give --force to replace it')
@@ -204,7 +272,21 @@ def cmd_calibrate(args) -> int:
     vib = S.vibrometer_config(values)
     from ._common import rotor_from
     rotor, station = rotor_from(args, model)
-    targets = _targets(args, fit)
+    nominal = C.nominal_fits(base)
+    targets = _targets(args, fit, nominal) if args.files else []
+    fits_at = {}
+    for n, flag in (('clearance_um', args.clearance_um), ('interference_um',
+                                                          args.interference_um)):
+        v = flag if flag is not None else nominal[n]
+        if v is None:
+            vs = {round(getattr(t.op, n.split('_')[0]) / 1e-6, 6) for t in targets}
+            v = vs.pop() if len(vs) == 1 else None
+        if v is not None:
+            from ..core.params import INPUT_RANGES
+            fits_at[n] = check_range(n, v, *INPUT_RANGES[n][:2], 'um')
+        elif critical and n not in fit:
+            raise ValueError(f'critical speeds need --{n.replace("_", "-")} (the Campbell '
+                             "diagram's; the model file gives none)")
     client = None
     if args.scheduler:
         from distributed import Client
@@ -226,7 +308,9 @@ def cmd_calibrate(args) -> int:
     t0 = time.perf_counter()
     try:
         res = C.calibrate(model, vib, targets, fit, initial, sim, progress,
-                          args.max_evaluations, values['temperature_scale'])
+                          args.max_evaluations, values['temperature_scale'], critical=critical,
+                          bounds=bounds, global_samples=args.global_samples, fits_at=fits_at,
+                          rotor=rotor)
     finally:
         if bar:
             bar.close()
@@ -234,6 +318,7 @@ def cmd_calibrate(args) -> int:
             client.close()
     wall = time.perf_counter() - t0
     summary = _summary(res, targets, sim, wall, rotor, station, args)
+    summary['fits_campbell'] = dict(fits_at, **res['fits_at'])
     tmp = out_dir.with_name(f'.{out_dir.name}.part-{os.getpid()}')
     try:
         tmp.mkdir(parents=True)
@@ -246,20 +331,36 @@ def cmd_calibrate(args) -> int:
             shutil.rmtree(tmp, ignore_errors=True)
     summary['files'] = sorted(str(out_dir / f.name) for f in out_dir.iterdir())
     from ._common import finish
-    return finish(args, summary, _lines(summary))
+    finish(args, summary, _lines(summary))
+    if not res['fit_ok']:
+        if args.json:
+            print(f'calibrate: {res["message"]}', file=sys.stderr)
+        return EXIT_DOES_NOT_FIT
+    return 0
 
 
 def _summary(res, targets, sim, wall, rotor, station, args) -> dict:
     import math
     hold = res['holdout']
     worst = [abs(r['pct_error']) for r in hold if r['pct_error'] is not None]
+    fa = res.get('fits_at', {})
     return {'rotor_model': rotor.name, 'probe_station': station, 'fit': list(res['fitted']),
+            'verdict': res['verdict'], 'fit_ok': res['fit_ok'], 'message': res['message'],
+            'exit_status': 0 if res['fit_ok'] else EXIT_DOES_NOT_FIT,
             'fitted': res['fitted'], 'identifiable': res['identifiable'],
-            'warnings': res['warnings'],
+            'warnings': res['warnings'], 'notes': res['notes'],
+            'chi2_reduced': res['chi2_reduced'], 'chi2_limit': res['chi2_limit'],
+            'max_abs_residual_sigma': res['max_abs_residual_sigma'],
+            'unreachable': res['unreachable'], 'critical': res['critical'],
+            'critical_holdout': res['critical_holdout'], 'crossings_rpm': res['crossings'],
+            'global_stage': res['global'], 'left_out': res['left_out'],
+            'model_motion': res['model_motion'],
             'correlation': res['correlation'], 'fixed': res['fixed'], 'start': res['start'],
             'records': [{'label': t.label, 'speed_rpm': t.speed_rpm,
-                         'clearance_um': t.op.clearance * 1e6,
-                         'interference_um': t.op.interference * 1e6, 'holdout': t.holdout,
+                         'clearance_um': fa.get('clearance_um', t.op.clearance * 1e6),
+                         'interference_um': fa.get('interference_um',
+                                                   t.op.interference * 1e6),
+                         'holdout': t.holdout, 'motion': t.motion,
                          'features': len(t.features)} for t in targets],
             'residuals': res['residuals'], 'holdout': hold,
             'holdout_max_abs_pct_error': max(worst) if worst else None,
@@ -289,6 +390,9 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
     cfg['damping']['outer_beta'] = float(m.outer_beta)
     for k in ('pedestal', 'outer_ring', 'inner_ring', 'ball', 'shaft'):
         cfg['temperatures'][k] = float(getattr(m.temperatures, k))
+    if res.get('fits_at'):                  # the fitted fits: every command's default then
+        cfg['fits'] = dict(cfg.get('fits') or {})
+        cfg['fits'].update({k: float(v) for k, v in res['fits_at'].items()})
     fitted = ', '.join(f'{n} = {v["value"]:.6g}' for n, v in res['fitted'].items())
     head = (f'# spindle model calibrated by spindle-sim calibrate from {base}\n'
             f'# fitted: {fitted}\n# use: --config this file, or the node parameter '
@@ -302,8 +406,12 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
         '# ros2 run spindle_sim spindle_node --ros-args --params-file this file\n'
         + yaml.safe_dump({'spindle_sim': {'ros__parameters': params}}, sort_keys=False))
     (tmp / 'calibration.json').write_text(dumps(summary))
-    fig = _amplitude_figure(summary, targets)
-    plots.save(fig, tmp / 'amplitude_vs_speed.png')
+    if targets:
+        fig = _amplitude_figure(summary, targets)
+        plots.save(fig, tmp / 'amplitude_vs_speed.png')
+    if res['critical']:
+        fig = _campbell_figure(res, rotor, summary)
+        plots.save(fig, tmp / 'campbell.png')
     fig = _spectra_figure(res, targets, sim)
     if fig is not None:
         plots.save(fig, tmp / 'spectra.png')
@@ -333,6 +441,24 @@ def _amplitude_figure(summary, targets):
     return fig
 
 
+def _campbell_figure(res, rotor, summary):
+    import numpy as np
+
+    from ..core.flexible.campbell import campbell, plot_campbell
+    fa = dict(summary.get('fits_campbell') or {})
+    c = campbell(rotor, res['model'], np.arange(500.0, 24001.0, 500.0),
+                 fa.get('clearance_um', 6.0), fa.get('interference_um', 10.0), n_modes=4)
+    fig = plot_campbell(c, title='calibrated: ' + ', '.join(
+        f'{n} {v["value"]:.4g}' for n, v in res['fitted'].items()))
+    ax = fig.axes[0]
+    for r in res['critical']:
+        ax.axvspan(r['low_rpm'], r['high_rpm'], color='tab:green' if r['met'] else 'tab:red',
+                   alpha=0.15, zorder=0)
+        if r['model_rpm'] is not None:
+            ax.axvline(r['model_rpm'], color='k', lw=0.6, ls='--')
+    return fig
+
+
 def _spectra_figure(res, targets, sim):
     import matplotlib.pyplot as plt
     import numpy as np
@@ -359,13 +485,31 @@ def _spectra_figure(res, targets, sim):
 
 def _lines(s) -> list:
     out = [f'{s["rotor_model"]} rotor at {s["probe_station"]}; {len(s["records"])} records, '
-           f'{s["evaluations"]} evaluations, {s["seconds_per_evaluation"]:.2f} s each, '
-           f'{s["wall_s"]:.1f} s in all']
+           f'{len(s["critical"])} critical speeds, {s["evaluations"]} evaluations, '
+           f'{s["seconds_per_evaluation"]:.2f} s each, {s["wall_s"]:.1f} s in all',
+           s['message']]
     for n, v in s['fitted'].items():
         ci = v['ci95']
-        out.append(f'  {n:22s} {v["value"]:.6g}' + (
-            f'  (95 %: {ci[0]:.6g} to {ci[1]:.6g})' if ci else '  NOT IDENTIFIABLE'))
+        if 'feasible' in v:
+            tail = f'  (every range met for {v["feasible"][0]:.4g} to {v["feasible"][1]:.4g})'
+        elif ci:
+            tail = f'  (95 %: {ci[0]:.6g} to {ci[1]:.6g})'
+        elif not v['identifiable']:
+            tail = '  NOT IDENTIFIABLE'
+        else:
+            tail = '  (no interval: ' + s['verdict'] + ')'
+        out.append(f'  {n:22s} {v["value"]:.6g}{tail}  [bounds {v["bounds"][0]:g} to '
+                   f'{v["bounds"][1]:g}: {v["bounds_source"]}]')
+    for r in s['critical'] + s['critical_holdout']:
+        got = 'none' if r['model_rpm'] is None else f'{r["model_rpm"]:.0f} rpm'
+        out.append(f'  critical {r["name"]} {r["low_rpm"]:g}-{r["high_rpm"]:g} rpm: model '
+                   f'{got} ({"met" if r["met"] else "MISSED"})')
+    if s['crossings_rpm']:
+        out.append('  crossings: ' + '; '.join(
+            f'{o} at ' + ', '.join(f'{v:.0f}' for v in vs) + ' rpm'
+            for o, vs in s['crossings_rpm'].items()))
     out += [f'  warning: {w}' for w in s['warnings']]
+    out += [f'  note: {w}' for w in s['notes']]
     for r in s['holdout']:
         pct = '' if r['pct_error'] is None else f' ({r["pct_error"]:+.1f} %)'
         out.append(f'  held out {r["speed_rpm"]:g} rpm {r["feature"]} {r["axis"]}: measured '

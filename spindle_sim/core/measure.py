@@ -2,7 +2,8 @@
 rotation-frequency estimate, and model-vs-measurement errors. Pure numpy, SI in and out.
 
 A vibrometer measures displacement from an arbitrary zero, so everything compared here is
-invariant to an offset: ranges (peak-to-peak), half-ranges and harmonic amplitudes.
+invariant to an offset: ranges (peak-to-peak), half-ranges, the 0-peak amplitude about the mean
+(the largest distance of a sample from the record's mean) and harmonic amplitudes.
 """
 
 from __future__ import annotations
@@ -71,8 +72,11 @@ def signal_summary(x: np.ndarray, y: np.ndarray | None, fs: float, f_rot: float 
             continue
         h = harmonic_fit(v, fs, f_rot, orders)
         rng = float(v.max() - v.min())
+        mean = float(v.mean())
         out[name] = {'range': rng, 'amplitude': 0.5 * rng,
-                     'mean': float(v.mean()), 'rms': float(np.std(v)),
+                     'zero_peak': float(max(v.max() - mean, mean - v.min())),
+                     'min': float(v.min()), 'max': float(v.max()),
+                     'mean': mean, 'rms': float(np.std(v)),
                      'harmonics': {o: a for o, (a, _) in h.items()},
                      'phases': {o: ph for o, (_, ph) in h.items()}}
     return out

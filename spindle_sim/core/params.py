@@ -112,6 +112,7 @@ class SpindleModel:
     outer_beta: float                 # beta_b: C_b = beta_b K_b, s
     temperatures: Temperatures
     unbalance_phase: float = 0.0      # rad: the unbalance's angle ahead of the shaft reference
+    fits: 'Fits | None' = None        # the bearing fits of a rig's model file (ISO 286 classes)
 
     def support_load(self, side: str) -> float:
         """Static radial load (N) the pedestal contact of one side carries under gravity.
@@ -145,6 +146,71 @@ class SpindleModel:
         if self.combination == 'parallel':
             return self.bearings_per_support * k_bearing
         return k_bearing ** 2 / (self.bearings_per_support * k_bearing)   # as printed: k / 2
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """One fit of a bearing ring (ISO 286): the hole's and the shaft's deviations from the
+    nominal diameter, m. For the shaft seat the ring bore is the hole; for the bore seat the
+    pedestal bore is the hole and the ring's outside diameter the shaft."""
+
+    seat: str                 # 'shaft' (inner ring on the shaft) or 'bore' (outer ring in it)
+    diameter: float           # nominal, m
+    fit: str                  # the classes as written, e.g. 'H6/h5'
+    hole: tuple               # (lower, upper) deviation, m
+    shaft: tuple              # (lower, upper) deviation, m
+
+    @property
+    def diametral_gap(self) -> tuple:
+        """(min, max) hole minus shaft, m: a negative gap is an interference."""
+        return (self.hole[0] - self.shaft[1], self.hole[1] - self.shaft[0])
+
+
+@dataclass(frozen=True)
+class BearingFits:
+    """The two fits of one bearing position, and what they allow."""
+
+    bearing: str
+    shaft: Tolerance
+    bore: Tolerance
+
+    @property
+    def clearance_range(self) -> tuple:
+        """(min, max) radial clearance C_0 ring-to-bore the classes allow, m (negative: an
+        interference, which the clearance model does not cover)."""
+        lo, hi = self.bore.diametral_gap
+        return (0.5 * lo, 0.5 * hi)
+
+    @property
+    def interference_range(self) -> tuple:
+        """(min, max) diametral interference Delta I of the inner ring on the shaft, m
+        (negative: a clearance)."""
+        lo, hi = self.shaft.diametral_gap
+        return (-hi, -lo)
+
+
+@dataclass(frozen=True)
+class Fits:
+    """A rig's bearing fits: the nominal values the commands use when no flag gives them
+    (None: not given) and the tolerance classes per bearing position."""
+
+    clearance: float | None           # radial C_0, m
+    interference: float | None        # diametral Delta I, m
+    bearings: tuple                   # of BearingFits
+
+    def _hull(self, name):
+        rs = [getattr(b, name) for b in self.bearings]
+        return (min(r[0] for r in rs), max(r[1] for r in rs)) if rs else None
+
+    @property
+    def clearance_range(self) -> tuple | None:
+        """(min, max) radial clearance over the bearing positions (the model has one C_0 for
+        both: the value it fits is an effective one, anywhere in the hull), m."""
+        return self._hull('clearance_range')
+
+    @property
+    def interference_range(self) -> tuple | None:
+        return self._hull('interference_range')
 
 
 @dataclass(frozen=True)
@@ -341,7 +407,51 @@ def _model(cfg: dict) -> SpindleModel:
             outer_ring=float(t['outer_ring']), inner_ring=float(t['inner_ring']),
             ball=float(t['ball']), shaft=float(t['shaft'])),
         unbalance_phase=math.radians(float(s.get('unbalance_phase_deg', 0.0))),
+        fits=_fits(cfg['fits'], list(brgs)) if cfg.get('fits') is not None else None,
     )
+
+
+def _deviation(where: str, v) -> tuple:
+    if not (isinstance(v, (list, tuple)) and len(v) == 2):
+        raise ValueError(f'{where}={v!r}: give [lower, upper] in um')
+    lo, hi = (check_range(where, x, -1000.0, 1000.0, 'um') for x in v)
+    if lo > hi:
+        raise ValueError(f'{where}={v!r}: the lower deviation is above the upper')
+    return (lo * UM, hi * UM)
+
+
+def _fits(d: dict, bearings: list) -> Fits:
+    """The ``fits`` section: nominal ``clearance_um`` / ``interference_um`` and per bearing
+    ``shaft`` / ``bore`` seats with ``diameter_mm``, ``fit`` and the ISO 286 deviations (um) of
+    ``hole_um`` and ``shaft_um``; ``derived`` (the min / max the classes allow), when written,
+    must agree with what the deviations give."""
+    out = []
+    for name, b in (d.get('bearings') or {}).items():
+        if name not in bearings:
+            raise ValueError(f'fits.bearings.{name}: no such bearing (allowed '
+                             f'{", ".join(bearings)})')
+        seats = {}
+        for seat in ('shaft', 'bore'):
+            t = b[seat]
+            w = f'fits.bearings.{name}.{seat}'
+            seats[seat] = Tolerance(seat, check_range(f'{w}.diameter_mm', t['diameter_mm'], 1.0,
+                                                      2000.0, 'mm') * 1e-3, str(t['fit']),
+                                    _deviation(f'{w}.hole_um', t['hole_um']),
+                                    _deviation(f'{w}.shaft_um', t['shaft_um']))
+        bf = BearingFits(name, seats['shaft'], seats['bore'])
+        for key, got in (('clearance_um', bf.clearance_range),
+                         ('interference_um', bf.interference_range)):
+            written = (b.get('derived') or {}).get(key)
+            if written is not None and any(abs(float(w) - g / UM) > 1e-6
+                                           for w, g in zip(written, got)):
+                raise ValueError(f'fits.bearings.{name}.derived.{key}={written!r}: the '
+                                 f'deviations give [{got[0] / UM:g}, {got[1] / UM:g}]')
+        out.append(bf)
+    c, i = d.get('clearance_um'), d.get('interference_um')
+    return Fits(None if c is None else check_range('fits.clearance_um', c, *INPUT_RANGES[
+                    'clearance_um'][:2], 'um') * UM,
+                None if i is None else check_range('fits.interference_um', i, *INPUT_RANGES[
+                    'interference_um'][:2], 'um') * UM, tuple(out))
 
 
 _POSITIVE = ('rotor_mass', 'outer_ring_mass_left', 'outer_ring_mass_right', 'preload', 'gravity',
