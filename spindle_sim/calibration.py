@@ -65,15 +65,16 @@ class Param:
     name: str
     low: float
     high: float
+    log: bool = False              # the global stage samples it evenly in its logarithm
 
     def check(self, value: float) -> float:
         return check_range(self.name, value, self.low, self.high, '')
 
 
 PARAMS = {p.name: p for p in (
-    Param('unbalance_gmm', *INPUT_RANGES['unbalance_gmm'][:2]),
+    Param('unbalance_gmm', *INPUT_RANGES['unbalance_gmm'][:2], log=True),
     Param('unbalance_phase_deg', -360.0, 360.0),       # ahead of the shaft's reference
-    Param('damping_loss_factor', 1e-4, 0.5),           # eta: C_r = eta K_r / w
+    Param('damping_loss_factor', 1e-4, 0.5, log=True),  # eta: C_r = eta K_r / w
     Param('pedestal_damping', 0.0, 100.0),             # beta_b, us: C_b = beta_b K_b
     # the node's ranges, from its one validator's table
     Param('temperature_scale', _SPEC['temperature_scale'].low, _SPEC['temperature_scale'].high),
@@ -537,6 +538,7 @@ def crossing_for(target: CriticalTarget, cross: dict) -> float | None:
 MAX_SIGMA = 4.0                # a record feature more than 4 sigma off: the model does not fit
 CHI2_QUANTILE = 0.999          # reduced chi-square above this quantile: the model does not fit
 EXIT_DOES_NOT_FIT = 3          # the command's exit status when the verdict is not a fit
+LOCAL_STARTS = 2               # local least squares from this many of the best global points
 
 
 def _wrap_deg(d):
@@ -743,11 +745,19 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     # the global stage
     n_glob = (4 + 4 * p) if global_samples is None else int(global_samples)
     glob = {'samples': 0, 'failed': 0, 'best_cost': None}
-    best_x, best_c = x0, math.inf
+    best_c = math.inf
     if n_glob > 0:
-        pts = qmc.scale(qmc.LatinHypercube(d=p, seed=seed).random(n_glob), lo, hi)
+        u = qmc.LatinHypercube(d=p, seed=seed).random(n_glob)
         if p == 1:
-            pts = np.vstack([lo[None, :], pts, hi[None, :]])
+            u = np.vstack([[0.0], u, [1.0]])
+        pts = np.empty_like(u)
+        for j, n in enumerate(fit):        # a wide positive range evenly in its logarithm
+            if PARAMS[n].log and hi[j] > 0:
+                a = max(lo[j], 1e-3 * hi[j])
+                pts[:, j] = np.exp(np.log(a) + u[:, j] * (np.log(hi[j]) - np.log(a)))
+                pts[u[:, j] == 0.0, j] = lo[j]
+            else:
+                pts[:, j] = lo[j] + u[:, j] * (hi[j] - lo[j])
         pts = np.vstack([x0[None, :], pts])
         try:
             got = run_points(list(pts))
@@ -761,13 +771,15 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
         costs = [math.inf if r is None else float(r @ r) for r, _ in got]
         if all(c == math.inf for c in costs):
             raise CalibrationError(f'every point of the global stage failed, e.g. {errs[0]}')
-        k = int(np.argmin(costs))
-        best_x, best_c = pts[k].copy(), costs[k]
+        order = [k for k in np.argsort(costs) if costs[k] < math.inf]
+        starts = [pts[k].copy() for k in order[:LOCAL_STARTS]]
+        best_c = costs[order[0]]
         glob['best_cost'] = 0.5 * best_c
         if errs:
             notes.append(f'{len(errs)} of {len(pts)} global points were refused or diverged '
                          f'(e.g. {" ".join(str(errs[0]).split())[:160]})')
-    best_x = np.clip(best_x, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+    else:
+        starts = [x0]
     steps = 1e-3 * np.maximum(scale, 1e-2 * (hi - lo))
 
     def jac(x, r=None):
@@ -800,17 +812,31 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     def jac_cached(x):
         r = last['r'] if 'x' in last and np.array_equal(last['x'], x) else None
         return jac(x, r)
-    try:
-        res = least_squares(fun_cached, best_x, jac=jac_cached, bounds=(lo, hi), x_scale=scale,
-                            max_nfev=max_evaluations, method='trf')
-    except _Spent:
-        raise CalibrationError(f'the fit did not converge in {max_evaluations} model runs '
-                               '(--max-evaluations)') from None
-    except ValueError as e:                 # a divergence inside the model, or bad input
-        raise CalibrationError(f'the fit stopped: {" ".join(str(e).split())}') from None
-    if res.status <= 0:
-        raise CalibrationError(f'the fit did not converge in {sim.evaluations - runs0} model '
-                               f'runs ({res.message})')
+    res, failure = None, None
+    for k, x_start in enumerate(starts):   # local least squares from the best global points
+        x_start = np.clip(x_start, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+        last.clear()
+        try:
+            r_ = least_squares(fun_cached, x_start, jac=jac_cached, bounds=(lo, hi),
+                               x_scale=scale, max_nfev=max_evaluations, method='trf')
+        except _Spent:
+            failure = (f'the fit did not converge in {max_evaluations} model runs '
+                       '(--max-evaluations)')
+            break
+        except ValueError as e:             # a divergence inside the model, or bad input
+            failure = f'the fit stopped: {" ".join(str(e).split())}'
+            continue
+        if r_.status <= 0:
+            failure = (f'the fit did not converge in {sim.evaluations - runs0} model runs '
+                       f'({r_.message})')
+            continue
+        if res is None or r_.cost < res.cost:
+            res = r_
+        if res.cost <= 0.5 * 1e-6 * max(res.fun.size, 1):
+            break                            # an exact fit: nothing to improve
+    if res is None:
+        raise CalibrationError(failure)
+    glob['local_starts'] = len(starts)
     x = res.x
     m_rec = int(sum(len(t.features) for t in used))
     r_rec, r_crit = res.fun[:m_rec], res.fun[m_rec:]
