@@ -1,5 +1,15 @@
-"""Wall time of the synthetic calibration (test/test_calibrate.py's case), and its scaling.
+"""Wall time of the synthetic calibrations (test/test_calibrate_fits.py's and
+test/test_calibrate.py's cases), and their scaling.
 
+First, the two-parameter identification of the fits: records at C0 7 um, 35 g mm (3000, 5000,
+7000 rpm; 9000 rpm, non-periodic, left out by the fit), ``calibrate --fit
+clearance_um,unbalance_gmm`` with the global stage (Latin hypercube over the bounds, then local
+least squares), 2 worker threads. Printed: its wall time as a multiple of one model run (one
+record simulated and analysed, 1 thread, timed here in the same process; target <= 200 runs'
+worth) and of one evaluation (every fitted record once), the model runs it made, the recovered
+values.
+
+Then:
 Records of the node's vibrometer (noise on, seeded) from a model with unbalance 35 g mm, phase
 40 deg, loss factor 0.02, 0.6 s each; ``spindle-sim calibrate`` of the three from the model's
 defaults with the default (flexible) rotor, 5000 and 6000 rpm held out. Printed: wall time
@@ -63,11 +73,62 @@ def holdout_lines(rows):
     return out
 
 
+def one_run_seconds(d, path, repeats=3):
+    """Seconds of one model run: one record's features simulated once (1 thread), the best of
+    ``repeats`` (the machine is shared)."""
+    from spindle_sim import calibration as C
+    from spindle_sim.core.params import load_model, validate_inputs
+    from spindle_sim.core.rotor import rotor_model
+    from spindle_sim.engine import headless as H
+    from spindle_sim.engine import settings as S
+    m = load_model(d / 'truth.yaml')
+    vib = S.vibrometer_config(H.values_for(m))
+    rotor = rotor_model('flexible', m)
+    sim = C.Simulator(rotor, rotor.station(None), vib, transient=0.3, workers=1)
+    t = C.Target('one', validate_inputs(5000, 7, 10), {('amplitude_1x', 'x'): 1e-6,
+                                                        ('amplitude_2x', 'x'): 1e-6},
+                 duration=0.3)
+    best = float('inf')
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sim.features(m, vib, [t])
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def fits_identification(d) -> None:
+    speeds = (3000, 5000, 7000, 9000)
+    for n in speeds:
+        quiet(['simulate', '--config', str(d / 'truth.yaml'), '--speed-rpm', str(n),
+               '--clearance-um', '7', '--interference-um', '10', '--duration-s', '0.6',
+               '--out', str(d / f'c7_{n}.mcap'), '--json'])
+    run = one_run_seconds(d, d / 'c7_5000.mcap')
+    t = time.perf_counter()
+    out = json.loads(quiet(['calibrate', *[str(d / f'c7_{n}.mcap') for n in speeds], '--fit',
+                            'clearance_um,unbalance_gmm', '--bounds', 'clearance_um=0:16',
+                            '--output', str(d / 'fits'), '--json', '--no-progress',
+                            '--workers', '2']))
+    wall = time.perf_counter() - t
+    f = {k: round(v['value'], 4) for k, v in out['fitted'].items()}
+    per_eval = out['seconds_per_evaluation']
+    print(f'two-parameter fit (clearance_um, unbalance_gmm; truth 7 um, 35 g mm), 2 workers: '
+          f'{wall:.1f} s = {wall / run:.0f} model runs of {run:.3f} s (target <= 200: '
+          f'{"ok" if wall / run <= 200 else "MISSED"}) = {wall / per_eval:.0f} evaluations of '
+          f'{per_eval:.2f} s; {out["model_runs"]} evaluations made (global stage '
+          f'{out["global_stage"]["samples"]}), {len(out["records"]) - len(out["left_out"])} '
+          f'records fitted, {len(out["left_out"])} left out; verdict {out["verdict"]}; '
+          f'fitted {f}')
+
+
 def main_() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         cfg = yaml.safe_load((config_dir() / 'spindle_model.yaml').read_text())
         cfg['spindle']['unbalance'] = 35 * GMM
+        (d / 'truth.yaml').write_text(yaml.safe_dump(cfg))
+        fits_identification(d)
+        if '--fits-only' in sys.argv:
+            return 0
         cfg['spindle']['unbalance_phase_deg'] = 40.0
         cfg['damping']['inner_loss_factor'] = 0.02
         (d / 'truth.yaml').write_text(yaml.safe_dump(cfg))

@@ -99,12 +99,17 @@ def record_json(r: Record) -> dict:
     out = {'file': r.path, 'speed_rpm': round(r.speed_rpm, 3), 'speed_source': r.speed_source,
            'rotation_frequency_hz': s['rotation_frequency'], 'sample_rate_hz': s['sample_rate'],
            'samples': s['samples'], 'filter_window': s['filter_window'], 'notes': list(r.notes)}
+    for axis in ('x', 'y'):          # as a vibrometer sees them, each under its own name
+        a = s[axis]
+        out[f'zero_peak_{axis}_um'] = None if a is None else _um(a['zero_peak'])
+        out[f'p2p_{axis}_um'] = None if a is None else _um(a['range'])
     for axis in ('x', 'y'):
         a = s[axis]
         if a is None:
             out[axis] = None
             continue
         out[axis] = {'range_um': _um(a['range']), 'amplitude_um': _um(a['amplitude']),
+                     'zero_peak_um': _um(a['zero_peak']),
                      'rms_um': _um(a['rms']),
                      'harmonics_um': {f'{o:g}X': _um(v) for o, v in a['harmonics'].items()}}
     return out
@@ -166,21 +171,24 @@ def overlay_figure(records, labels, title=''):
 
 
 def amplitude_vs_speed_figure(groups):
-    """Half-range (max amplitude) against speed for groups of records (Fig. 22 analogue).
+    """0-peak amplitude about the mean and peak-to-peak against speed for groups of records
+    (Fig. 22 analogue; a vibrometer has no absolute zero: both are offset-free).
 
     ``groups``: {label: [Record, ...]}.
     """
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(8, 4.2), layout='constrained')
-    for label, recs in groups.items():
-        recs = sorted(recs, key=lambda r: r.speed_rpm)
-        for axis, style in (('x', '--'), ('y', '-')):
-            vals = [r.summary[axis]['amplitude'] * 1e6 if r.summary[axis] else np.nan
-                    for r in recs]
-            ax.plot([r.speed_rpm for r in recs], vals, style, marker='o', ms=4,
-                    label=f'{label} {axis}')
-    ax.set_xlabel('speed (rpm)')
-    ax.set_ylabel('max amplitude = half range (um)')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), layout='constrained')
+    for ax, key, name in zip(axes, ('zero_peak', 'range'),
+                             ('0-peak about the mean', 'peak-to-peak')):
+        for label, recs in groups.items():
+            recs = sorted(recs, key=lambda r: r.speed_rpm)
+            for axis, style in (('x', '--'), ('y', '-')):
+                vals = [r.summary[axis][key] * 1e6 if r.summary[axis] else np.nan
+                        for r in recs]
+                ax.plot([r.speed_rpm for r in recs], vals, style, marker='o', ms=4,
+                        label=f'{label} {axis}')
+        ax.set_xlabel('speed (rpm)')
+        ax.set_ylabel(f'{name} (um)')
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
     return fig

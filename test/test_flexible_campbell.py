@@ -44,8 +44,12 @@ def test_fig22_one_row_per_speed_at_the_shaft_end(tmp_path, capsys):
     rows = out['speeds']
     assert [r['speed_rpm'] for r in rows] == [3000.0, 6000.0, 9000.0]
     assert all(r['probe_station'] == 'shaft_end' and r['divergences'] == 0 for r in rows)
-    amp = [r['max_amplitude_um'] for r in rows]
+    amp = [r['zero_peak_x_um'] for r in rows]
     assert 0 < amp[0] < amp[2]                        # unbalance response grows with speed
-    assert all(r['max_amplitude_um'] >= r['amplitude_1x_x_um'] * 0.99 for r in rows)
+    for r in rows:                  # 0-peak about the mean: at least the 1X, at most the p-p
+        for a in 'xy':
+            assert r[f'amplitude_1x_{a}_um'] * 0.99 <= r[f'zero_peak_{a}_um'] <= r[f'p2p_{a}_um']
+            assert r[f'p2p_{a}_um'] <= 2 * r[f'zero_peak_{a}_um'] + 1e-9
+            assert r[f'max_abs_{a}_um'] >= 0.5 * r[f'p2p_{a}_um'] - 1e-9
     assert png.stat().st_size > 10000
     assert main(['fig22', '--speed-rpm', '0', '9000', '3']) == 2

@@ -48,6 +48,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from ..clitools import error_text
     try:
+        from ._common import resolve_fits
+        resolve_fits(args)
         return args.func(args)
     except ValueError as e:
         print(f'{PROG} {args.command}: error: {error_text(e)}', file=sys.stderr)

@@ -28,11 +28,14 @@ def op_args(p, multi=False, speed=True):
     if speed:
         p.add_argument('--speed-rpm', type=float, default=[10000.0] if multi else 10000.0,
                        nargs=nargs, metavar='RPM', help=f'spindle speed{more} (default 10000)')
-    p.add_argument('--clearance-um', type=float, default=[4.0] if multi else 4.0, nargs=nargs,
-                   metavar='UM', help=f'outer-ring clearance fit C_0{more} (default 4)')
-    p.add_argument('--interference-um', type=float, default=[10.0] if multi else 10.0,
+    p.add_argument('--clearance-um', type=float, default=None, nargs=nargs,
+                   metavar='UM', help=f'outer-ring clearance fit C_0{more} (default: the '
+                                      "model file's fits, else 4)")
+    p.add_argument('--interference-um', type=float, default=None,
                    nargs=nargs, metavar='UM',
-                   help=f'inner-ring interference fit{more} (default 10)')
+                   help=f"inner-ring interference fit{more} (default: the model file's fits, "
+                        'else 10)')
+    p.set_defaults(_fits_default=(4.0, 10.0, multi))
     p.add_argument('--unbalance-gmm', type=float, default=None, nargs=nargs, metavar='GMM',
                    help=f'rotor unbalance{more} (default from config: 20 g mm)')
     p.add_argument('--preload-n', type=float, default=None, metavar='N',
@@ -165,10 +168,45 @@ def rig_args(p, count: int) -> None:
                    metavar=('FIRST', 'LAST', 'COUNT'),
                    help=f'speed grid: first, last rpm and number of speeds (default 1000 20000 '
                         f'{count})')
-    p.add_argument('--clearance-um', type=float, default=6.0,
-                   help='outer-ring clearance fit C_0, um (default 6: the rig, paper Sec. 4)')
-    p.add_argument('--interference-um', type=float, default=10.0,
-                   help='inner-ring interference fit, um (default 10: the rig)')
+    p.add_argument('--clearance-um', type=float, default=None,
+                   help="outer-ring clearance fit C_0, um (default: the model file's fits, else "
+                        '6: the rig, paper Sec. 4)')
+    p.add_argument('--interference-um', type=float, default=None,
+                   help="inner-ring interference fit, um (default: the model file's fits, else "
+                        '10: the rig)')
+    p.set_defaults(_fits_default=(6.0, 10.0, False))
+
+
+def resolve_fits(args) -> None:
+    """Fill --clearance-um / --interference-um left unset: the model file's nominal fits when it
+    carries them (``fits`` of the rig's file or of a calibrated model), else the command's
+    default. A flag always wins."""
+    d = getattr(args, '_fits_default', None)
+    if d is None or (args.clearance_um is not None and args.interference_um is not None):
+        return
+    c0, i0, multi = d
+    path = getattr(args, 'config', None)
+    if not path and getattr(args, 'params_file', None):
+        from .dynamics import _model_path
+        path = _model_path(args)
+    fits = None
+    if path:
+        from ..core.params import load_model
+        fits = load_model(path).fits
+    if fits is not None and fits.clearance is not None:
+        c0 = fits.clearance * 1e6
+    if fits is not None and fits.interference is not None:
+        i0 = fits.interference * 1e6
+    src = 'the model file' if fits is not None else 'the default'
+    args.fits_source = {
+        'clearance_um': 'flag' if args.clearance_um is not None else
+        (src if fits is not None and fits.clearance is not None else 'the default'),
+        'interference_um': 'flag' if args.interference_um is not None else
+        (src if fits is not None and fits.interference is not None else 'the default')}
+    if args.clearance_um is None:
+        args.clearance_um = [c0] if multi else c0
+    if args.interference_um is None:
+        args.interference_um = [i0] if multi else i0
 
 
 def rig_speeds(args):

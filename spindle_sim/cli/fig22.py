@@ -1,10 +1,14 @@
 """``spindle-sim fig22``: amplitude and 1X at the probe against speed (the paper's Fig. 22 run).
 
-The test rig's conditions (paper Sec. 4): clearance 6 um, interference 10 um, 1000-20000 rpm,
-the vibrometer on the shaft end. For each speed the engine (the node's) runs the chosen rotor
-model from its static equilibrium and analyses the probe's true motion after the transient:
-0-peak amplitude (half the peak-to-peak) and 1X per direction. The rig's two critical-speed
-ranges (6000-8000 and 12000-14000 rpm) are shaded on the figure.
+The test rig's conditions (paper Sec. 4): clearance 6 um, interference 10 um (or the fits of
+``--config``'s model file: config/ht170_rig.yaml, a calibrated model), 1000-20000 rpm, the
+vibrometer on the shaft end. For each speed the engine (the node's) runs the chosen rotor model
+from its static equilibrium and analyses the probe's true motion after the transient, per
+direction, as a vibrometer (which has no absolute zero) sees it: ``zero_peak_*_um``, the largest
+distance from the mean; ``p2p_*_um``, peak to peak; and, which only a simulation knows,
+``max_abs_*_um``, the largest distance from the bore centre; with the 1X amplitude. The figure
+draws the first two; the rig's two critical-speed ranges (6000-8000 and 12000-14000 rpm) are
+shaded.
 """
 
 from __future__ import annotations
@@ -35,6 +39,20 @@ def add_parsers(sub) -> None:
     s.set_defaults(func=cmd_fig22)
 
 
+def vibrometer_amplitudes(s: dict) -> dict:
+    """Per direction, in um, from an orbit summary (SI; min, max, mean, max_abs): the 0-peak
+    amplitude about the mean, peak-to-peak, the largest distance from the bore centre."""
+    out = {}
+    for a in 'xy':
+        lo, hi, mean = s[f'min_{a}'], s[f'max_{a}'], s[f'mean_{a}']
+        out[f'zero_peak_{a}_um'] = max(hi - mean, mean - lo) * 1e6
+    for a in 'xy':
+        out[f'p2p_{a}_um'] = (s[f'max_{a}'] - s[f'min_{a}']) * 1e6
+    for a in 'xy':
+        out[f'max_abs_{a}_um'] = s[f'max_abs_{a}'] * 1e6
+    return out
+
+
 def cmd_fig22(args) -> int:
     from ..core.params import check_range, load_model, validate_run
     from ..engine import headless as H
@@ -52,27 +70,27 @@ def cmd_fig22(args) -> int:
                                   rotor_model=args.rotor,
                                   probe_station=args.probe_station or '')
             s = H.steady(model, values, args.duration_s, transient)
-            rows.append({'speed_rpm': float(n), 'probe_station': s['probe_station'],
-                         'amplitude_x_um': s['amplitude_x'] * 1e6,
-                         'amplitude_y_um': s['amplitude_y'] * 1e6,
-                         'max_amplitude_um': max(s['amplitude_x'], s['amplitude_y']) * 1e6,
-                         'amplitude_1x_x_um': s['harmonics_x'][1.0] * 1e6,
-                         'amplitude_1x_y_um': s['harmonics_y'][1.0] * 1e6,
-                         'divergences': s['divergences']})
+            row = {'speed_rpm': float(n), 'probe_station': s['probe_station']}
+            row.update(vibrometer_amplitudes(s))
+            row.update({'amplitude_1x_x_um': s['harmonics_x'][1.0] * 1e6,
+                        'amplitude_1x_y_um': s['harmonics_y'][1.0] * 1e6,
+                        'divergences': s['divergences']})
+            rows.append(row)
             update(k + 1)
     finally:
         if bar:
             bar.close()
     out = {'rotor_model': args.rotor, 'clearance_um': args.clearance_um,
-           'interference_um': args.interference_um, 'duration_s': args.duration_s,
+           'interference_um': args.interference_um,
+           'fits_from': getattr(args, 'fits_source', None), 'duration_s': args.duration_s,
            'transient_s': transient, 'rig_critical_ranges_rpm': [list(r) for r in RIG_RANGES_RPM],
            'speeds': rows}
     if args.output:
         from .. import plots
         fig = plots.plot_curves(
-            speeds, {'max amplitude (0-peak)': [r['max_amplitude_um'] for r in rows],
-                     '1X x': [r['amplitude_1x_x_um'] for r in rows],
-                     '1X y': [r['amplitude_1x_y_um'] for r in rows]},
+            speeds, {f'{k} {a}': [r[f'{key}_{a}_um'] for r in rows]
+                     for key, k in (('zero_peak', '0-peak about the mean'),
+                                    ('p2p', 'peak-to-peak')) for a in 'xy'},
             xlabel='speed (rpm)', ylabel=f'at {rows[0]["probe_station"]} (um)',
             title=f'{args.rotor} rotor, C0 {args.clearance_um:g} um, dI '
                   f'{args.interference_um:g} um (paper Fig. 22 conditions)')
@@ -80,6 +98,7 @@ def cmd_fig22(args) -> int:
             fig.axes[0].axvspan(lo, hi, alpha=0.12, color='tab:red')
         out['output'] = plots.save(fig, args.output)
     return finish(args, out, [
-        f'{r["speed_rpm"]:8.0f} rpm  max {r["max_amplitude_um"]:8.3f} um  1X x '
-        f'{r["amplitude_1x_x_um"]:7.3f}  y {r["amplitude_1x_y_um"]:7.3f} um' for r in rows]
+        f'{r["speed_rpm"]:8.0f} rpm  0-peak x {r["zero_peak_x_um"]:7.3f} y '
+        f'{r["zero_peak_y_um"]:7.3f}  p-p x {r["p2p_x_um"]:7.3f} y {r["p2p_y_um"]:7.3f}  1X x '
+        f'{r["amplitude_1x_x_um"]:7.3f} y {r["amplitude_1x_y_um"]:7.3f} um' for r in rows]
         + ([f'wrote {out["output"]}'] if 'output' in out else []))

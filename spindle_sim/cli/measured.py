@@ -98,7 +98,8 @@ def cmd_analyze(args) -> int:
         for axis in ('x', 'y'):
             a = r[axis]
             if a:
-                lines.append(f'  {axis}: range {a["range_um"]:.3f} um, 1X '
+                lines.append(f'  {axis}: 0-peak {a["zero_peak_um"]:.3f} um, p-p '
+                             f'{a["range_um"]:.3f} um, 1X '
                              f'{a["harmonics_um"]["1X"]:.3f} um, 2X {a["harmonics_um"]["2X"]:.3f}'
                              ' um')
         lines += [f'  note: {n}' for n in r['notes']]

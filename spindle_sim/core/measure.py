@@ -96,6 +96,8 @@ def compare_summaries(sim: dict, meas: dict) -> dict:
         s, m = sim[axis], meas[axis]
         out[f'range_{axis}'] = _err(s['range'], m['range'])
         out[f'amplitude_{axis}'] = _err(s['amplitude'], m['amplitude'])
+        if 'zero_peak' in s and 'zero_peak' in m:
+            out[f'zero_peak_{axis}'] = _err(s['zero_peak'], m['zero_peak'])
         for o in m['harmonics']:
             if o in s['harmonics']:
                 out[f'{o:g}X_{axis}'] = _err(s['harmonics'][o], m['harmonics'][o])
