@@ -45,8 +45,9 @@ module                          responsibility
 ``plots``                       matplotlib figures (Agg), ``ax=None``, return the figure
 ``figures``                     every paper-figure analogue and the paper-vs-model table
 ``measured``                    ``analyze`` / ``compare`` of recorded and measured files
-``calibration``                 ``calibrate``: measured features, the model's side, least
-                                squares, intervals, identifiability
+``calibration``                 ``calibrate``: measured features and critical speeds, the
+                                model's side, global stage and least squares, verdict,
+                                intervals, identifiability
 ``cli``                         ``spindle-sim`` subcommands (``cli.stiffness``,
                                 ``cli.dynamics``, ``cli.figures``, ``cli.measured``,
                                 ``cli.calibrate``, ``cli.campbell``, ``cli.fig22``,

@@ -410,7 +410,8 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float):
 
 
 # --- critical speeds ----------------------------------------------------------------------------
-CAMPBELL_SPEEDS_RPM = np.arange(500.0, 24000.0 + 1.0, 500.0)   # the model's Campbell grid
+CAMPBELL_SPEEDS_RPM = np.arange(500.0, 24000.0 + 1.0, 1000.0)  # the model's Campbell grid
+#   (its crossings interpolated linearly: within 1 rpm of a 250 rpm grid's)
 RANGE_MET = 0.02               # a range is met when its residual is within 2 % of its width
 ORDERS = {'1X': 1.0, '2X': 2.0}
 
@@ -433,10 +434,10 @@ class CriticalTarget:
     def name(self) -> str:
         return f'{self.order:g}X:{self.index}'
 
-    def residual(self, speed: float | None) -> float:
+    def residual(self, speed: float | None, top: float = CAMPBELL_SPEEDS_RPM[-1]) -> float:
         w = max(self.high - self.low, 1.0)
         if speed is None:                  # no crossing on the grid: past its top
-            speed = CAMPBELL_SPEEDS_RPM[-1] + w
+            speed = top + w
         if speed < self.low:
             return (speed - self.low) / w
         if speed > self.high:
@@ -527,6 +528,13 @@ def crossings(rotor, model, clearance_um: float, interference_um: float,
             merged.append(s_)
         out[order] = merged
     return out
+
+
+def campbell_grid(critical) -> np.ndarray:
+    """The Campbell grid a fit to ``critical`` needs: to 1.5 times its highest range (a
+    crossing's index counts from below), at most the validator's 24000 rpm."""
+    top = max([c.high for c in critical] + [2000.0])
+    return CAMPBELL_SPEEDS_RPM[CAMPBELL_SPEEDS_RPM <= min(1.5 * top + 1000.0, 24000.0)]
 
 
 def crossing_for(target: CriticalTarget, cross: dict) -> float | None:
@@ -691,11 +699,13 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
             return {}
         c = values.get('clearance_um', base_fits.get('clearance_um'))
         i = values.get('interference_um', base_fits.get('interference_um'))
-        return crossings(rotor, m, c, i)
+        return crossings(rotor, m, c, i, grid)
+
+    grid = campbell_grid(critical) if critical else CAMPBELL_SPEEDS_RPM
 
     def vector(preds, cross):
         r = residuals(used, preds) if used else np.zeros(0)
-        rc = np.array([c.residual(crossing_for(c, cross)) for c in crit])
+        rc = np.array([c.residual(crossing_for(c, cross), grid[-1]) for c in crit])
         return np.concatenate([r, rc])
 
     def run_points(X):
@@ -846,20 +856,27 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     sv, vt = (np.linalg.svd(J / np.where(norms > 0, norms, 1.0), full_matrices=False)[1:]
               if m_ else (np.zeros(p), np.eye(p)))
     weak = set()
+    collinear = set()                         # weak for a near-null direction of J
     reasons = []
     range_only = not used and bool(crit)
-    if m_ < p or (m_ == p and not range_only and m_rec < p):
+    if m_ < p:
         reasons.append(f'{m_} features for {p} parameters: too few to determine them')
+        weak.update(fit)
+    elif m_ == p and not range_only:
+        reasons.append(f'{m_} features for {p} parameters: fitted exactly, nothing left to '
+                       'judge the fit by')
         weak.update(fit)
     if np.any(norms == 0) and not range_only:
         for n, nv in zip(fit, norms):
             if nv == 0:
                 weak.add(n)
+                collinear.add(n)
                 reasons.append(f'{n} does not change any feature used')
     if sv.size and sv.max() > 0 and sv.min() < IDENTIFIABLE_RATIO * sv.max():
         v = vt[-1]
         names = [n for n, c in zip(fit, v) if abs(c) > 0.3]
         weak.update(names)
+        collinear.update(names)
         reasons.append(f'{" and ".join(names)} move the features together (condition '
                        f'{sv.max() / sv.min():.3g}): only a combination is determined')
     ssr = float(res.fun @ res.fun)
@@ -881,10 +898,10 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
     if not ranges_met:
         bad.append('critical speeds outside their ranges: ' + ', '.join(
             f'{c.label}' for c, rc in zip(crit, r_crit) if abs(rc) > RANGE_MET))
-    unreachable = _unreachable(history, used, crit, res.fun, m_rec, fit, lo, hi, dof)
+    unreachable = _unreachable(history, used, crit, res.fun, m_rec, fit, lo, hi, dof, grid[-1])
     feasible = None
     if range_only and p == 1 and ranges_met:
-        feasible = _feasible_set(history, crit, lo[0], hi[0], run_points, notes)
+        feasible = _feasible_set(history, crit, grid[-1], run_points, notes)
         if feasible is not None:
             values[fit[0]] = 0.5 * (feasible[0] + feasible[1])
             x = np.array([values[fit[0]]])
@@ -931,7 +948,7 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
         out['fitted'][n] = {'value': values[n], 'std': sd,
                             'ci95': None if sd is None else [values[n] - 1.96 * sd,
                                                              values[n] + 1.96 * sd],
-                            'identifiable': n not in weak,
+                            'identifiable': n not in weak, 'determined': n not in collinear,
                             'bounds': [float(lo[i]), float(hi[i])], 'bounds_source': why[i]}
         if feasible is not None:
             out['fitted'][n]['feasible'] = [float(feasible[0]), float(feasible[1])]
@@ -954,6 +971,7 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
                          'optimum: its features there jump with the parameters')
     out['holdout'] = _feature_rows(held, sim.features(fm, fv, h_at)) if held else []
     if critical:
+        grid = CAMPBELL_SPEEDS_RPM                  # the whole diagram, for the report
         cross = crossings_at(fm, vals)
         out['crossings'] = {f'{o:g}X': v for o, v in cross.items()}
         out['critical'] = [_critical_row(c, cross) for c in crit]
@@ -971,7 +989,7 @@ def _critical_row(c: CriticalTarget, cross: dict) -> dict:
             'met': abs(r) <= RANGE_MET, 'source': c.source}
 
 
-def _unreachable(history, used, crit, r, m_rec, fit, lo, hi, dof) -> list:
+def _unreachable(history, used, crit, r, m_rec, fit, lo, hi, dof, top) -> list:
     """The features the fit misses (beyond MAX_SIGMA, or a range not met) whose measured value
     lies outside everything the model gave over the points run (the global stage spans the
     bounds; for one parameter its two ends included)."""
@@ -1005,7 +1023,7 @@ def _unreachable(history, used, crit, r, m_rec, fit, lo, hi, dof) -> list:
         got = [s_ for s_ in ss if s_ is not None]
         where = (f'{min(got):.0f} to {max(got):.0f} rpm' if got else 'nowhere')
         if got and None in ss:
-            where += f' (and none below {CAMPBELL_SPEEDS_RPM[-1]:.0f} rpm)'
+            where += f' (and none below {top:.0f} rpm)'
         if got and min(got) <= c.high and max(got) >= c.low:
             continue                     # reachable alone: missed for the sake of the others
         out.append({'feature': 'critical_speed', 'axis': c.name, 'record': c.label,
@@ -1017,12 +1035,13 @@ def _unreachable(history, used, crit, r, m_rec, fit, lo, hi, dof) -> list:
     return out
 
 
-def _feasible_set(history, crit, lo, hi, run_points, notes, iterations: int = 6):
+def _feasible_set(history, crit, top, run_points, notes, iterations: int = 5):
     """For one parameter fitted to ranges alone: [a, b], the parameter values that meet every
     range (the points run, each edge refined by bisection), or None."""
     def ok(r):
         return bool(np.all(np.abs(r) <= RANGE_MET))
-    pts = sorted({float(x[0]): ok(np.array([c.residual(crossing_for(c, cr)) for c in crit]))
+    pts = sorted({float(x[0]): ok(np.array([c.residual(crossing_for(c, cr), top)
+                                             for c in crit]))
                   for x, _, cr in history}.items())
     good = [x for x, g in pts if g]
     if not good:

@@ -191,3 +191,32 @@ def test_bounds_outside_the_tolerance_classes_are_refused(capsys, tmp_path):
     code, s, err = _run(capsys, '--config', RIG, '--fit', 'clearance_um',
                         '--output', tmp_path / 'o')
     assert code == 2 and 'critical speeds' in err
+
+
+def test_analyze_and_compare_name_each_amplitude_per_direction(tmp_path, capsys):
+    """0-peak about the mean and p-p per direction, each under its own name; an offset (a
+    vibrometer has no absolute zero) changes neither."""
+    import numpy as np
+    t = np.arange(40000) / 1e5
+    f = 100.0
+    x = 3.0 + 2.0 * np.cos(2 * np.pi * f * t) + 1.0 * np.cos(2 * np.pi * 2 * f * t)
+    y = 1.5 * np.cos(2 * np.pi * f * t)
+    paths = []
+    for k, off in enumerate((0.0, 50.0)):
+        p = tmp_path / f'r{k}.csv'
+        np.savetxt(p, np.column_stack([t, x + off, y - off]), delimiter=',',
+                   header='Time[s],CH1[um],CH2[um]', comments='')
+        paths.append(str(p))
+    assert main(['analyze', paths[0], '--speed-rpm', '6000', '--filter-window', '1',
+                 '--json']) == 0
+    r, = json.loads(capsys.readouterr().out)['files']
+    xm = x - x.mean()
+    assert r['zero_peak_x_um'] == pytest.approx(np.abs(xm).max(), rel=1e-4)
+    assert r['p2p_x_um'] == pytest.approx(np.ptp(x), rel=1e-4)
+    assert r['zero_peak_y_um'] == pytest.approx(1.5, rel=1e-3)
+    assert r['p2p_x_um'] < 2 * r['zero_peak_x_um']       # asymmetric: 0-peak > half the p-p
+    assert main(['compare', *paths, '--speed-rpm', '6000', '--filter-window', '1',
+                 '--json']) == 0
+    e = json.loads(capsys.readouterr().out)['pairs'][0]['errors']
+    assert abs(e['zero_peak_x']['abs_error_um']) < 1e-6
+    assert abs(e['range_y']['abs_error_um']) < 1e-6

@@ -494,6 +494,8 @@ def _lines(s) -> list:
             tail = f'  (every range met for {v["feasible"][0]:.4g} to {v["feasible"][1]:.4g})'
         elif ci:
             tail = f'  (95 %: {ci[0]:.6g} to {ci[1]:.6g})'
+        elif s['verdict'] == 'exact' and v.get('determined', True):
+            tail = '  (fitted exactly: no interval)'
         elif not v['identifiable']:
             tail = '  NOT IDENTIFIABLE'
         else:

@@ -92,8 +92,8 @@ def cmd_fig22(args) -> int:
                      for key, k in (('zero_peak', '0-peak about the mean'),
                                     ('p2p', 'peak-to-peak')) for a in 'xy'},
             xlabel='speed (rpm)', ylabel=f'at {rows[0]["probe_station"]} (um)',
-            title=f'{args.rotor} rotor, C0 {args.clearance_um:g} um, dI '
-                  f'{args.interference_um:g} um (paper Fig. 22 conditions)')
+            title=f'{args.rotor} rotor, C0 {args.clearance_um:.3g} um, dI '
+                  f'{args.interference_um:.3g} um (paper Fig. 22 conditions)')
         for lo, hi in RIG_RANGES_RPM:
             fig.axes[0].axvspan(lo, hi, alpha=0.12, color='tab:red')
         out['output'] = plots.save(fig, args.output)
