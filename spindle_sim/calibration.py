@@ -34,6 +34,7 @@ Compute only (no plots, no files): :mod:`.cli.calibrate` draws and writes.
 from __future__ import annotations
 
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -716,9 +717,10 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
         for x in X:
             m, v, values = at(x)
             cases.append((m, v, _retarget(used, values)))
-        if not used:
+        if not used:                      # critical speeds only: timed below
             preds = [[] for _ in X]
             sim.evaluations += len(X)
+            t_c = time.perf_counter()
         elif hasattr(sim, 'features_batch'):
             preds = sim.features_batch(cases)
         else:
@@ -740,6 +742,9 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
                 out.append((None, e))
                 continue
             history.append((np.array(x, float), pr, cross))
+            if not used:
+                sim.seconds.append(time.perf_counter() - t_c)
+                t_c = time.perf_counter()
             out.append((vector(pr, cross), None))
             if progress:
                 r = out[-1][0]

@@ -220,3 +220,26 @@ def test_analyze_and_compare_name_each_amplitude_per_direction(tmp_path, capsys)
     e = json.loads(capsys.readouterr().out)['pairs'][0]['errors']
     assert abs(e['zero_peak_x']['abs_error_um']) < 1e-6
     assert abs(e['range_y']['abs_error_um']) < 1e-6
+
+
+def test_commands_take_the_fits_from_the_model_file_unless_a_flag_gives_them(capsys):
+    argv = ['fig22', '--config', RIG, '--speed-rpm', '3000', '6000', '2', '--duration-s',
+            '0.08', '--transient-s', '0.03', '--json']
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out['clearance_um'], out['interference_um']) == (6.0, 10.0)
+    assert out['fits_from'] == {'clearance_um': 'the model file',
+                                'interference_um': 'the model file'}
+    assert main(argv + ['--clearance-um', '3']) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['clearance_um'] == 3.0 and out['fits_from']['clearance_um'] == 'flag'
+    row = out['speeds'][0]
+    assert {'zero_peak_x_um', 'zero_peak_y_um', 'p2p_x_um', 'p2p_y_um', 'max_abs_x_um',
+            'max_abs_y_um', 'amplitude_1x_x_um'} <= set(row)
+    # simulate: the packaged model has no fits (the old default 4 um); the rig's file has 6
+    for cfg, c in ((None, 4.0), (RIG, 6.0)):
+        assert main(['simulate', *(['--config', cfg] if cfg else []), '--speed-rpm', '3000',
+                     '--duration-s', '0.08', '--transient-s', '0.02', '--json']) == 0
+        s = json.loads(capsys.readouterr().out)
+        assert s['clearance_um'] == c and s['interference_um'] == 10.0
+        assert s['zero_peak_x_um'] <= s['p2p_x_um']

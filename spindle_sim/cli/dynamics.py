@@ -109,6 +109,9 @@ def _summary_fields(s):
     for k in ('p2p_x', 'p2p_y', 'amplitude_x', 'amplitude_y', 'max_abs_x', 'max_abs_y',
               'min_x', 'max_x', 'min_y', 'max_y', 'mean_x', 'mean_y', 'range'):
         out[k + '_um'] = um(s[k])
+    for a in 'xy':                  # 0-peak about the mean, as a vibrometer sees it
+        out[f'zero_peak_{a}_um'] = um(max(s[f'max_{a}'] - s[f'mean_{a}'],
+                                          s[f'mean_{a}'] - s[f'min_{a}']))
     for axis in ('x', 'y'):
         h = s['harmonics_' + axis]
         out[f'harmonics_{axis}_um'] = {f'{o:g}X': um(a) for o, a in h.items()}
