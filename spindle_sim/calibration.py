@@ -548,6 +548,7 @@ MAX_SIGMA = 4.0                # a record feature more than 4 sigma off: the mod
 CHI2_QUANTILE = 0.999          # reduced chi-square above this quantile: the model does not fit
 EXIT_DOES_NOT_FIT = 3          # the command's exit status when the verdict is not a fit
 LOCAL_STARTS = 2               # local least squares from this many of the best global points
+#                                (and from the start point, when it is not one of them)
 
 
 def _wrap_deg(d):
@@ -787,7 +788,9 @@ def calibrate(model, vib, targets, fit, initial=None, sim: Simulator = None, pro
         if all(c == math.inf for c in costs):
             raise CalibrationError(f'every point of the global stage failed, e.g. {errs[0]}')
         order = [k for k in np.argsort(costs) if costs[k] < math.inf]
-        starts = [pts[k].copy() for k in order[:LOCAL_STARTS]]
+        # the best global points and the start (point 0) itself, in the order of their cost
+        keep = order[:LOCAL_STARTS] + ([0] if 0 in order[LOCAL_STARTS:] else [])
+        starts = [pts[k].copy() for k in sorted(keep, key=lambda k: costs[k])]
         best_c = costs[order[0]]
         glob['best_cost'] = 0.5 * best_c
         if errs:
