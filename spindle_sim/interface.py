@@ -1,9 +1,21 @@
-"""The node's ROS interface as data: topic names, types, QoS and frame, with no rclpy in it.
+"""The node's ROS interface as data: topic names, types, QoS, units, rates and frame; no rclpy.
 
 One table for everything that publishes, records, replays or checks these topics: the node
-(:mod:`spindle_sim.ros.node` turns each entry into an rclpy publisher), the headless recorder
-(:mod:`spindle_sim.engine.sinks` writes the same offered QoS into its MCAP files), replay and
-the tests. Names are relative to the node's namespace unless they start with ``/``.
+(:mod:`spindle_sim.ros.node` turns each entry into an rclpy publisher, with rclpy's QoS
+overrides), the headless recorder (:mod:`spindle_sim.engine.sinks` writes the same offered QoS
+into its MCAP files), replay, the docs' topic table and the tests. Names are relative to the
+node's namespace unless they start with ``/``. A new topic is one more :class:`Topic` row.
+
+QoS (REP 2003): every topic is *published* with the system default profile (reliable, keep
+last, volatile), which serves reliable subscribers (rclpy's and ``ros2 topic echo``'s default)
+and best-effort ones (``qos_profile_sensor_data``) alike. A user changes reliability, history
+and depth per topic with rclpy's QoS overrides, e.g. in a params file::
+
+    /**:
+      ros__parameters:
+        qos_overrides:
+          /vibrometer/displacement:
+            publisher: {reliability: best_effort, depth: 5}
 """
 
 from __future__ import annotations
@@ -30,6 +42,8 @@ class Topic:
     type: str            # pkg/msg/Type
     qos: Qos
     rate: str            # what a subscriber gets, for README and tools
+    units: str = ''      # what the fields hold, SI
+    plots: str = ''      # what plots it without code
 
     @property
     def absolute(self) -> str:
@@ -37,19 +51,24 @@ class Topic:
         return self.name if self.name.startswith('/') else '/' + self.name
 
 
-# qos_profile_sensor_data (best effort, depth 5) for the 100 kHz stream: a late block is
-# worthless; reliable for the 1 kHz stream so that a default-QoS subscriber gets every sample.
+SYSTEM_DEFAULT_DEPTH = 10      # rmw's system default profile: reliable, keep last 10
+
 TOPICS = (
     Topic('displacement', 'vibrometer/displacement', 'sensor_msgs/msg/PointCloud2',
-          Qos(5, 'best_effort'), 'publish_rate_hz blocks of sample_rate_hz / publish_rate_hz '
-          'samples'),
+          Qos(SYSTEM_DEFAULT_DEPTH), 'publish_rate_hz blocks of sample_rate_hz / publish_rate_hz '
+          'samples', 'x, y in m, t in s since header.stamp (FLOAT64 fields)',
+          'code (spindle_sim.ros.messages.cloud_to_arrays), recordings, analyze'),
     Topic('decimated', 'vibrometer/displacement_decimated', 'geometry_msgs/msg/Vector3Stamped',
-          Qos(100), 'decimated_rate_hz, one sample per message, evenly paced'),
-    Topic('spectrum', 'vibrometer/spectrum', 'std_msgs/msg/Float64MultiArray', Qos(5),
-          'spectrum_rate_hz'),
-    Topic('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', Qos(10),
-          '1 Hz (wall clock; once per simulated second when headless)'),
-    Topic('clock', '/clock', 'rosgraph_msgs/msg/Clock', Qos(1), 'once per block'),
+          Qos(100), 'decimated_rate_hz, one sample per message, evenly paced',
+          'vector.x, vector.y in m, z = 0', 'Foxglove / PlotJuggler / rqt_plot: .vector.x, .y'),
+    Topic('spectrum', 'vibrometer/spectrum', 'std_msgs/msg/Float64MultiArray',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
+          'amplitudes in um, x row then y row; bin_hz=<df> in layout.dim[1].label', 'code'),
+    Topic('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
+          Qos(SYSTEM_DEFAULT_DEPTH), '1 Hz (wall clock; once per simulated second when headless)',
+          'strings, units in the keys', 'rqt_runtime_monitor, Foxglove Diagnostics panel'),
+    Topic('clock', '/clock', 'rosgraph_msgs/msg/Clock', Qos(1), 'once per block',
+          'simulated time of the last published sample', 'use_sim_time subscribers'),
 )
 TOPIC = {t.key: t for t in TOPICS}
 
@@ -67,4 +86,4 @@ def topic_by_name(name: str) -> Topic:
 
 
 __all__ = ['NODE_NAME', 'FRAME_ID', 'Qos', 'Topic', 'TOPICS', 'TOPIC', 'RECORDABLE',
-           'topic_by_name']
+           'SYSTEM_DEFAULT_DEPTH', 'topic_by_name']

@@ -43,10 +43,12 @@ def resolve_path(path: str) -> str:
 
 class McapSink:
     """The topics ``keys`` (default: all) written to ``path``; names as given in ``names``
-    ({key: resolved ROS name}), else the table's absolute names."""
+    ({key: resolved ROS name}), else the table's absolute names; offered QoS as given in
+    ``qos`` ({key: :class:`~spindle_sim.interface.Qos`}, what the publishers really offer after
+    QoS overrides), else the table's."""
 
     def __init__(self, path: str, keys=None, compression: str = 'none', names=None,
-                 overwrite: bool = True):
+                 overwrite: bool = True, qos=None):
         keys = tuple(keys) if keys else tuple(t.key for t in TOPICS)
         self.names = {k: (names or {}).get(k, TOPIC[k].absolute) for k in keys}
         self.path = str(path)
@@ -54,7 +56,7 @@ class McapSink:
         self._bag = BagWriter(self.path, compression=compression, overwrite=overwrite)
         try:
             for k in keys:
-                q = TOPIC[k].qos
+                q = (qos or {}).get(k) or TOPIC[k].qos
                 self._bag.add_topic(self.names[k], TOPIC[k].type, QosProfile(
                     depth=q.depth, reliability=q.reliability, durability=q.durability))
         except BaseException:

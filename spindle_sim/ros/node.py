@@ -24,7 +24,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__
@@ -33,16 +34,27 @@ from ..engine import settings as S
 from ..engine.messages import ERROR
 from ..engine.simulation import Simulation
 from ..engine.sinks import BackgroundSink, McapSink, resolve_path
-from ..interface import NODE_NAME, TOPICS
+from ..interface import NODE_NAME, TOPICS, Qos
 from .params import descriptor
 from .types import message_class, qos_profile
 
 REASON_MAX = 300               # characters of a rejected value echoed in the reason
+USE_SIM_TIME_REFUSED = ('use_sim_time=true: spindle_sim publishes /clock itself and keeps wall '
+                        'time; subscribers that want simulated time set use_sim_time')
 
 
 def qos(topic) -> QoSProfile:
-    """The rclpy QoSProfile of a topic of the interface table."""
+    """The rclpy QoSProfile of a topic of the interface table (before QoS overrides)."""
     return qos_profile(topic.qos.depth, topic.qos.reliability, topic.qos.durability)
+
+
+def offered(profile: QoSProfile) -> Qos:
+    """The interface table's words for what a publisher offers (for recordings)."""
+    return Qos(int(profile.depth) or 1,
+               'best_effort' if profile.reliability == ReliabilityPolicy.BEST_EFFORT
+               else 'reliable',
+               'transient_local' if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+               else 'volatile')
 
 
 class SpindleSimNode(Node):
@@ -51,6 +63,8 @@ class SpindleSimNode(Node):
     def __init__(self, *, context=None, parameter_overrides=None, start: bool = True,
                  status_line: bool = False, model=None):
         super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides)
+        if self.get_parameter('use_sim_time').value:     # as param set refuses it later
+            raise ValueError(USE_SIM_TIME_REFUSED)
         # the model first (OSError / ValueError naming the file: no start on a bad model file):
         # its unbalance and preload are the defaults of unbalance_gmm and preload_n
         spec = S.SPEC['model_config']
@@ -63,8 +77,12 @@ class SpindleSimNode(Node):
                                        descriptor(spec))
         self._values = {s.name: self.get_parameter(s.name).value for s in S.SPECS}
         S.validate(self._values, list(self._values), self._model)   # ValueError: bad start
-        self.pubs = {t.key: self.create_publisher(message_class(t.type), t.name, qos(t))
-                     for t in TOPICS}
+        # rclpy's QoS overrides: qos_overrides.<topic>.publisher.{history,depth,reliability}
+        # (read-only parameters, from a params file or -p at start-up)
+        self.pubs = {t.key: self.create_publisher(
+            message_class(t.type), t.name, qos(t),
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            for t in TOPICS}
         self.recorder = None
         self.record_error = ''
         self.engine = Simulation(self._values, self._model, self, self.get_logger())
@@ -94,9 +112,7 @@ class SpindleSimNode(Node):
         for p in parameters:
             if p.name == 'use_sim_time':
                 if p.value:
-                    return SetParametersResult(successful=False, reason=(
-                        'use_sim_time=true: spindle_sim publishes /clock itself and keeps '
-                        'wall time; subscribers that want simulated time set use_sim_time'))
+                    return SetParametersResult(successful=False, reason=USE_SIM_TIME_REFUSED)
                 continue
             if p.name not in S.SPEC:
                 continue                # rclpy's own parameters: rclpy decides
@@ -168,7 +184,8 @@ class SpindleSimNode(Node):
         names = {t.key: self.pubs[t.key].topic_name for t in TOPICS}
         try:
             sink = McapSink(resolve_path(path), keys, self._values['record_compression'], names,
-                            overwrite=False)
+                            overwrite=False, qos={k: offered(p.qos_profile)
+                                                  for k, p in self.pubs.items()})
         except (OSError, ValueError) as e:
             self.record_error = f'cannot record to {path}: {e}'
             self.get_logger().error(self.record_error)

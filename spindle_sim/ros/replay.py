@@ -21,12 +21,19 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from ..interface import topic_by_name
 from ..io.replay_source import open_source
 from .types import message_class, qos_profile
 
 
 def qos_of(info) -> QoSProfile:
-    return qos_profile(info.depth, info.reliability, info.durability)
+    """The QoS to replay a channel with: the node's own for its topics (reliable, REP 2003,
+    also for recordings made when the displacement was best effort), else the recorded one."""
+    try:
+        q = topic_by_name(info.topic).qos
+        return qos_profile(q.depth, q.reliability, q.durability)
+    except KeyError:
+        return qos_profile(info.depth, info.reliability, info.durability)
 
 
 class ReplayNode(Node):
