@@ -236,15 +236,13 @@ def test_file_layout_is_rosbag2s(bag, messages):
         assert qos[0]['durability'] == 'volatile'
         assert qos[0]['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
         assert qos[0]['avoid_ros_namespace_conventions'] is False
-    assert [m.name for m in meta] == ['rosbag2', 'rosbag2']
-    first = yaml.safe_load(meta[0].metadata['serialized_metadata'])
+    assert [m.name for m in meta] == ['rosbag2']          # one, complete, at close
     last = yaml.safe_load(meta[-1].metadata['serialized_metadata'])
-    for doc in (first, last):
+    for doc in (last,):
         assert list(doc) == V9_KEYS
         assert doc['version'] == 9 and doc['storage_identifier'] == 'mcap'
         assert doc['relative_file_paths'] == [path.name]
         assert doc['ros_distro']
-    assert first['message_count'] == 0 and first['topics_with_message_count'] == []
     assert last['message_count'] == len(messages)
     times = [log for _, log, _, _ in messages]
     assert last['starting_time'] == {'nanoseconds_since_epoch': min(times)}

@@ -151,7 +151,7 @@ def test_streams_self_describing(ctx):
     for key in ('speed_rpm', 'clearance_um', 'interference_um', 'left_K_r_n_per_um',
                 'right_K_b_n_per_um', 'amplitude_1x_x_um', 'amplitude_2x_y_um',
                 'peak_to_peak_x_um', 'motion', 'real_time_factor', 'overruns',
-                'overruns_last_interval', 'natural_frequencies_hz', 'decimated_samples'):
+                'overruns_last_interval', 'natural_frequency_1_hz', 'decimated_samples'):
         assert key in d, key
     assert 'nan' not in ' '.join(v for v in d.values() if isinstance(v, str)).split()
     # OK at the defaults, unless this (loaded, shared) machine made blocks late: then WARN
@@ -346,7 +346,7 @@ def test_warns_near_a_critical_speed(ctx):
                                 100000.0})
     try:
         spin_until(ex, lambda: lis.diags, 20.0, 'diagnostics')
-        first = float(lis.diags[-1]['natural_frequencies_hz'].split(',')[0])
+        first = float(lis.diags[-1]['natural_frequency_1_hz'])
         rpm = round(first * 60.0 / 10.0) * 10.0
         assert node.set_parameters([Parameter('speed_rpm', value=rpm)])[0].successful
         spin_until(ex, lambda: 'critical' in lis.diags[-1]['message'], 20.0,

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from spindle_sim.engine import messages as M
-from spindle_sim.engine.sinks import BackgroundSink, McapSink, resolve_path
-from spindle_sim.interface import TOPICS
+from spindle_sim.engine.sinks import REORDER_NS, BackgroundSink, McapSink, resolve_path
+from spindle_sim.interface import TOPICS, Qos
 from spindle_sim.io.cdr import Vector3StampedPacker
 
 
@@ -29,11 +29,13 @@ def _messages():
 def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
     from rosbags.highlevel import AnyReader
     msgs = _messages()
-    rec = BackgroundSink(McapSink(resolve_path(str(tmp_path) + os.sep), overwrite=False))
+    rec = BackgroundSink(McapSink(resolve_path(str(tmp_path) + os.sep), overwrite=False,
+                                  qos={'clock': Qos(1, 'best_effort')}))
     assert rec.path.startswith(str(tmp_path)) and rec.path.endswith('.mcap')
     for k in range(50):
-        for key, data in msgs.items():
-            rec.write(key, data, 1_000_000 * k)
+        for j, (key, data) in enumerate(msgs.items()):
+            # the node's threads write nearly in order: a few ms back and forth
+            rec.write(key, data, 5_000_000 + 1_000_000 * k + (-1) ** j * 3_000_000)
     rec.close()
     assert rec.written == 250 and not rec.error and rec.dropped == 0
     names = {t.key: t.absolute for t in TOPICS}
@@ -46,8 +48,13 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             r.deserialize(raw, conn.msgtype)                  # and rosbags decodes it
         assert counts == {n: 50 for n in names.values()}
         qos = {c.topic: str(c.ext.offered_qos_profiles).lower() for c in r.connections}
-        assert 'best_effort' in qos['/vibrometer/displacement']     # the sensor-data QoS
-        assert 'best_effort' not in qos['/diagnostics']
+        assert 'best_effort' not in qos['/vibrometer/displacement']   # REP 2003: reliable
+        assert 'best_effort' in qos['/clock']                          # as offered
+    # in the file itself, the messages are in log-time order (a reader without indexes)
+    from mcap.reader import make_reader
+    with open(rec.path, 'rb') as f:
+        times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert len(times) == 250 and times == sorted(times)
 
 
 def test_mcap_sink_records_only_its_topics_under_the_given_names(tmp_path):
@@ -68,6 +75,7 @@ def test_unwritable_path_raises_and_write_error_stops_recording(tmp_path):
     inner = McapSink(str(tmp_path / 'r.mcap'), ['clock'])
     rec = BackgroundSink(inner)
     rec.write('clock', M.clock(1), 1)
+    rec.write('clock', M.clock(2), 2 + REORDER_NS)  # the first is now older than the window
     deadline = time.monotonic() + 5
     while rec.written < 1 and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -75,7 +83,7 @@ def test_unwritable_path_raises_and_write_error_stops_recording(tmp_path):
     def full(*a, **k):
         raise OSError(errno.ENOSPC, 'No space left on device')
     inner._bag.write = full                         # the disk fills up
-    rec.write('clock', M.clock(2), 2)
+    rec.write('clock', M.clock(3), 3 + 2 * REORDER_NS)
     while rec.ok() and time.monotonic() < deadline:
         time.sleep(0.01)
     assert 'No space left' in rec.error and not rec.ok()

@@ -16,6 +16,8 @@ import numpy as np
 from ..core.params import UM
 from .messages import ERROR, OK, WARN
 
+NATURAL_KEYS = 4               # natural_frequency_1_hz ... _4_hz on /diagnostics
+
 
 class DiagnosticsReporter:
     """Keeps what the previous report saw, so each report speaks of the interval since."""
@@ -81,8 +83,11 @@ class DiagnosticsReporter:
         h1, h2 = s['h1'], s['h2']
         values += [
             ('stiffness_at_rpm', info.get('system_rpm', math.nan)),
-            ('natural_frequencies_hz', ', '.join(f'{f:.1f}' for f in (nat if nat is not None
-                                                                       else [])[:4])),
+        ]
+        # one key per mode (the lowest NATURAL_KEYS), numbers a monitor can plot
+        values += [(f'natural_frequency_{i + 1}_hz', float(f)) for i, f in
+                   enumerate((nat if nat is not None else [])[:NATURAL_KEYS])]
+        values += [
             ('amplitude_1x_x_um', h1[0] / UM), ('amplitude_1x_y_um', h1[1] / UM),
             ('amplitude_2x_x_um', h2[0] / UM), ('amplitude_2x_y_um', h2[1] / UM),
             ('peak_to_peak_x_um', float(s['p2p'][0]) / UM),
@@ -96,7 +101,8 @@ class DiagnosticsReporter:
             ('overruns', s['overruns']), ('overruns_last_interval', overruns_new),
             ('resyncs', s['resyncs']), ('max_lateness_ms', s['max_lateness'] * 1e3),
             ('sim_time_s', idx / fs), ('samples', s['samples']), ('blocks', s['blocks']),
-            ('decimated_samples', s['decimated']), ('spectra', s['spectra']),
+            ('decimated_samples', s['decimated']),
+            ('decimated_dropped', s.get('decimated_dropped', 0)), ('spectra', s['spectra']),
             ('vibrometer_clipped_samples', s['clipped']), ('substeps', info.get('substeps')),
             ('divergences', s['divergences']),
         ]

@@ -8,9 +8,11 @@ Threads, when started with :meth:`Simulation.start` (the node):
 ``integrate``  RK4 chunks (compiled, GIL released), ramps, changes and retunes at block
                boundaries (:class:`.integrator.Integrator`).
 ``publish``    the vibrometer model and decimation (:class:`.measurement.Measurement`), pacing
-               to the wall clock, messages to the sink: the decimated samples every 2 ms
-               (``PACE_SLOT_S``: evenly paced, each at most a slot after it is due, not ten
-               at once per block), each block when its last sample is due.
+               to the wall clock, messages to the sink: each block when its last sample is
+               due.
+``decimated``  the decimated samples, each when due, on a schedule of its own: a stall of
+               the publish thread (a block's work, a slow subscriber) never bursts them, and
+               after a stall of its own it catches up at ``CATCHUP`` times the rate.
 ``stiffness``  the retune worker (:mod:`.worker`).
 
 :meth:`Simulation.run` does the same in the caller's thread, as fast as possible (headless).
@@ -20,6 +22,7 @@ same settings and seed give the same samples bit for bit.
 
 from __future__ import annotations
 
+import collections
 import math
 import queue
 import sys
@@ -40,7 +43,10 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-PACE_SLOT_S = 0.002            # decimated samples go out in slots of this much simulated time
+CATCHUP = 4.0                  # a late decimated stream catches up at 4x its rate at most
+CATCHUP_LIMIT_S = 0.5          # ... unless it is more than this behind its schedule
+DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
+DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
 
 
 class Simulation:
@@ -70,6 +76,8 @@ class Simulation:
         self._stop = threading.Event()
         self._rtf_changed = threading.Event()
         self._chunks = queue.Queue(maxsize=QUEUE_CHUNKS)
+        self._dec_queue = collections.deque()    # (ready index, index, x, y) to send, paced
+        self._dec_cv = threading.Condition()
         self._lock = threading.Lock()
         self._threads = []
         self._rtf = float(values['real_time_factor'])
@@ -79,7 +87,8 @@ class Simulation:
         self.sink_error = None                  # what stopped the sink, if anything
         self._paced = 0                         # the last sample index paced for
         self.stats = dict(blocks=0, samples=0, overruns=0, resyncs=0, published_index=0,
-                          clipped=0, max_lateness=0.0, spectra=0, decimated=0)
+                          clipped=0, max_lateness=0.0, spectra=0, decimated=0,
+                          decimated_dropped=0)
         self._warm_up()
 
     # -- thread-safe API -------------------------------------------------------------------
@@ -89,7 +98,8 @@ class Simulation:
         sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
         self.integ.worker.start()
         for name, target in (('integrate', self._integrate_loop),
-                             ('publish', self._publish_loop)):
+                             ('publish', self._publish_loop),
+                             ('decimated', self._decimated_loop)):
             t = threading.Thread(target=self._guard(target), name=f'spindle_sim.{name}',
                                  daemon=True)
             t.start()
@@ -243,38 +253,41 @@ class Simulation:
             self._steady = blk.steady
 
     def _emit(self, blk, paced: bool) -> bool:
-        """Messages of a measured chunk, block by block; False when stopping."""
+        """Messages of a measured chunk, block by block; False when stopping. Paced, the
+        decimated samples go to the decimated thread (:meth:`_decimated_loop`), which sends
+        each when due on a schedule of its own; else they are written here, in order."""
         n = blk.states.shape[0]
         size = blk.block
         meas, dec_k, dec, ready = blk.meas, blk.dec_k, blk.dec, blk.ready
         write, ns = self.sink.write, self.clock.ns
         d = 0
-        slot = max(1, int(round(self.fs * PACE_SLOT_S)))
+        if paced and dec_k.size:
+            with self._dec_cv:
+                # as fast as possible nothing is late: wait for the decimated thread; paced,
+                # a decimated stream stalled for DEC_QUEUE_S loses its oldest (counted)
+                while (self._rtf <= 0 and len(self._dec_queue) > DEC_QUEUE_MIN
+                       and not self._stop.is_set()):
+                    self._dec_cv.wait(0.05)
+                most = max(DEC_QUEUE_MIN, int(DEC_QUEUE_S * self.meas.values['decimated_rate_hz']))
+                while len(self._dec_queue) > most:
+                    self._dec_queue.popleft()
+                    self.stats['decimated_dropped'] += 1
+                self._dec_queue.extend(zip(ready.tolist(), dec_k.tolist(), dec[0].tolist(),
+                                           dec[1].tolist()))
+                self._dec_cv.notify()
+            d = dec_k.size
         for j0 in range(0, n, size):
             first = blk.first + j0
             last = first + min(size, n - j0) - 1
             try:
-                lateness = None
-                # the decimated samples whose completing sample falls in one pacing slot, when
-                # the slot's last of them is due; the block's own slot waits for the block
+                # unpaced: the decimated samples completed within this block, each logged at
+                # the time its last input sample exists (the log times stay in order)
                 while d < dec_k.size and ready[d] <= last:
-                    end = min(last, (int(ready[d]) - 1) // slot * slot + slot)
-                    e = d
-                    while e < dec_k.size and ready[e] <= end:
-                        e += 1
-                    if paced:
-                        if end == last:
-                            lateness = self._pace(last, first, count=True)
-                        elif self._pace(int(ready[e - 1]), first, count=False) is None:
-                            return False
-                        if end == last and lateness is None:
-                            return False
-                    for k in range(d, e):
-                        t = ns(int(dec_k[k]))
-                        write('decimated', self.v3(t, float(dec[0, k]), float(dec[1, k])), t)
-                    d = e
-                if lateness is None:
-                    lateness = self._pace(last, first, count=True) if paced else 0.0
+                    t = ns(int(dec_k[d]))
+                    write('decimated', self.v3(t, float(dec[0, d]), float(dec[1, d])),
+                          ns(int(ready[d])))
+                    d += 1
+                lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
                     return False
                 stamp, t_last = ns(first), ns(last)
@@ -289,9 +302,7 @@ class Simulation:
                     self._next_spectrum = last + max(1, int(round(
                         self.fs / self.meas.values['spectrum_rate_hz'])))
             except Exception as exc:
-                if self._stop.is_set() or not self.sink.ok():
-                    self.sink_error = exc
-                    self._stop.set()
+                if self._sink_failed(exc):
                     return False
                 raise
             with self._lock:
@@ -301,9 +312,61 @@ class Simulation:
                 st['published_index'] = last
                 st['clipped'] = self.meas.clipped
                 st['max_lateness'] = max(st['max_lateness'], lateness)
-        with self._lock:
-            self.stats['decimated'] += int(dec_k.size)
+        if not paced:
+            with self._lock:
+                self.stats['decimated'] += int(dec_k.size)
         return True
+
+    def _sink_failed(self, exc) -> bool:
+        """True (and the engine stopping) when ``exc`` came from a sink that is gone."""
+        if self._stop.is_set() or not self.sink.ok():
+            self.sink_error = exc
+            self._stop.set()
+            return True
+        return False
+
+    def _decimated_loop(self) -> None:
+        """The decimated stream on its own schedule: each sample when the sample it needs is
+        due (the publish thread's pacing anchor), and after a stall (a descheduled process, a
+        loaded machine) caught up at CATCHUP times its rate, never in a burst: a default-QoS
+        subscriber (keep last 10) keeps every sample. More than CATCHUP_LIMIT_S behind, it
+        sends what is due at once (the engine resynchronises its pacing likewise)."""
+        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
+        last_sent = 0.0
+        while not self._stop.is_set():
+            rate = float(self.meas.values['decimated_rate_hz'])
+            with cv:
+                if not q:
+                    cv.wait(0.1)
+                    continue
+                ready, k, x, y = q[0]
+            rtf, anchor = self._rtf, self._anchor
+            now = time.monotonic()
+            if rtf > 0:
+                if anchor is None:              # the publish thread has not paced yet
+                    time.sleep(0.001)
+                    continue
+                due = anchor[0] + (ready / self.fs - anchor[1]) / rtf
+                if now - due < CATCHUP_LIMIT_S:
+                    due = max(due, last_sent + 1.0 / (CATCHUP * rate * rtf))
+                wait = due - now
+                if wait > 0:
+                    time.sleep(min(wait, WAIT_SLICE_S))
+                    continue
+            with cv:
+                if q and q[0][1] == k:
+                    q.popleft()
+                cv.notify()
+            t = ns(k)
+            try:
+                self.sink.write('decimated', self.v3(t, x, y), ns(ready))
+            except Exception as exc:
+                if self._sink_failed(exc):
+                    return
+                raise
+            last_sent = time.monotonic()
+            with self._lock:
+                self.stats['decimated'] += 1
 
     def _pace(self, index: int, first: int, count: bool) -> float | None:
         """Wait until sample ``index`` is due; its lateness (s), or None when stopping.

@@ -13,6 +13,7 @@ CDR, ``log_ns`` its simulated publish time. The ROS node's sink publishes the by
 
 from __future__ import annotations
 
+import heapq
 import os
 import queue
 import threading
@@ -23,6 +24,7 @@ from ..interface import TOPIC, TOPICS
 from ..io.mcap_writer import BagWriter, QosProfile
 
 QUEUE_MAX = 4096            # messages waiting for the writer at most (~1-4 s of data)
+REORDER_NS = 200_000_000    # log time the background writer holds to write in order (sim ns)
 
 
 def resolve_path(path: str) -> str:
@@ -129,18 +131,27 @@ class BackgroundSink:
         return not self.error and self._thread.is_alive()
 
     def _run(self) -> None:
+        # The node's threads (blocks, decimated samples, the diagnostics timer) write at nearly
+        # but not exactly log-time order: a heap holds REORDER_NS of log time, so the file's
+        # messages are in log-time order (what a reader without the indexes sees).
+        heap, seq, newest = [], 0, -1
         try:
             while True:
                 item = self._queue.get()
-                if item is None:
-                    break
+                if item is not None:
+                    heapq.heappush(heap, (item[2], seq, item))
+                    seq += 1
+                    newest = max(newest, item[2])
                 try:
-                    self.inner.write(*item)
-                    self.written += 1
+                    while heap and (item is None or heap[0][0] <= newest - REORDER_NS):
+                        self.inner.write(*heapq.heappop(heap)[2])
+                        self.written += 1
                 except Exception as exc:              # noqa: BLE001 - report, keep simulating
                     self.error = f'recording to {self.path} stopped: {exc}'
                     if self.log:
                         self.log.error(self.error)
+                    break
+                if item is None:
                     break
         finally:
             try:                                      # empty the queue: nothing blocks on it

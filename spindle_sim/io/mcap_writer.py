@@ -9,8 +9,10 @@ What it writes, as rosbag2's ``mcap`` storage plugin does (``rosbag2_storage_mca
 * one channel per topic, message encoding ``cdr``, metadata ``offered_qos_profiles`` (the QoS
   list as yaml-cpp dumps it, in the words of bag metadata version 9) and ``topic_type_hash``;
 * messages with ``sequence`` 0 and the caller's ``log_time``/``publish_time`` (ns, sim clock);
-* a ``rosbag2`` Metadata record whose ``serialized_metadata`` is the bag metadata YAML
-  (version 9, every key) at open, and again, complete, at close (the last one wins).
+* one ``rosbag2`` Metadata record whose ``serialized_metadata`` is the bag metadata YAML
+  (version 9, every key), complete, written at close (none at open: an empty one would be a
+  second record, and a reader takes the last; a file cut before close has none, which rosbag2
+  and :mod:`.recover` accept).
 
 The records are the ``mcap`` library's; this module adds what it lacks for rosbag2: the schema
 text and hash, the QoS metadata (parsed back by rosbags' ``parse_qos``), the bag metadata, and
@@ -291,7 +293,6 @@ class BagWriter:
                                      index_types=IndexType.ALL, use_chunking=True,
                                      enable_crcs=True)
             self._mcap.start(profile='ros2', library=library)
-            self._write_metadata()
         except BaseException as exc:
             self.error = exc
             self.closed = True
