@@ -637,25 +637,25 @@ def test_engine_messages_are_exact_cdr_rclpy_reads():
 
 
 def test_interface_table_is_what_the_node_offers(ctx):
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import qos_profile_system_default
 
     from spindle_sim.interface import TOPICS
-    from spindle_sim.ros.node import qos
+    from spindle_sim.ros.node import offered
     node = SpindleSimNode(context=ctx, start=False)
     try:
         names = {t.key: node.pubs[t.key].topic_name for t in TOPICS}
-        assert names == {'displacement': '/vibrometer/displacement',
-                         'decimated': '/vibrometer/displacement_decimated',
-                         'spectrum': '/vibrometer/spectrum', 'diagnostics': '/diagnostics',
-                         'clock': '/clock'}
-        got = {t.key: qos(t) for t in TOPICS}
-        sd = got['displacement']
-        assert (sd.reliability, sd.depth, sd.durability) == (
-            qos_profile_sensor_data.reliability, qos_profile_sensor_data.depth,
-            qos_profile_sensor_data.durability)
+        assert names == {t.key: t.absolute for t in TOPICS}
+        assert names['displacement'] == '/vibrometer/displacement'
         for t in TOPICS:
+            # REP 2003: the system default profile (reliable, volatile), overridable
+            q = node.pubs[t.key].qos_profile
+            assert q.reliability == qos_profile_system_default.reliability
+            assert q.durability == qos_profile_system_default.durability
+            assert offered(q) == t.qos
             info = node.get_publishers_info_by_topic(names[t.key])
             assert info and info[0].topic_type == t.type
+            assert f'qos_overrides.{names[t.key]}.publisher.reliability' in \
+                node._parameters
     finally:
         node.shutdown()
         node.destroy_node()

@@ -12,7 +12,7 @@ Threads, when started with :meth:`Simulation.start` (the node):
                due.
 ``decimated``  the decimated samples, each when due, on a schedule of its own: a stall of
                the publish thread (a block's work, a slow subscriber) never bursts them, and
-               after a stall of its own it catches up at ``CATCHUP`` times the rate.
+               after a stall of its own it catches up in groups of ``DEC_BURST``.
 ``stiffness``  the retune worker (:mod:`.worker`).
 
 :meth:`Simulation.run` does the same in the caller's thread, as fast as possible (headless).
@@ -43,8 +43,8 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-CATCHUP = 4.0                  # a late decimated stream catches up at 4x its rate at most
-CATCHUP_LIMIT_S = 0.5          # ... unless it is more than this behind its schedule
+DEC_BURST = 4                  # decimated samples sent back to back at most ...
+DEC_PAUSE_S = 0.0005           # ... then a pause (catching up at <= 8 kHz, never a burst)
 DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
 DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
 
@@ -327,46 +327,48 @@ class Simulation:
 
     def _decimated_loop(self) -> None:
         """The decimated stream on its own schedule: each sample when the sample it needs is
-        due (the publish thread's pacing anchor), and after a stall (a descheduled process, a
-        loaded machine) caught up at CATCHUP times its rate, never in a burst: a default-QoS
-        subscriber (keep last 10) keeps every sample. More than CATCHUP_LIMIT_S behind, it
-        sends what is due at once (the engine resynchronises its pacing likewise)."""
+        due (the publish thread's pacing anchor). After a stall (a descheduled process, a
+        loaded machine) it catches up in groups of at most DEC_BURST samples with a pause of
+        DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep last 10)
+        keeps every sample. (One wake-up per group, not per sample: under load every wake-up
+        waits for the CPU and the GIL, ~0.5-1 ms, which per sample would never catch up.)"""
         q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
-        last_sent = 0.0
         while not self._stop.is_set():
-            rate = float(self.meas.values['decimated_rate_hz'])
             with cv:
                 if not q:
                     cv.wait(0.1)
                     continue
-                ready, k, x, y = q[0]
+                head = q[0][0]
             rtf, anchor = self._rtf, self._anchor
-            now = time.monotonic()
             if rtf > 0:
                 if anchor is None:              # the publish thread has not paced yet
                     time.sleep(0.001)
                     continue
-                due = anchor[0] + (ready / self.fs - anchor[1]) / rtf
-                if now - due < CATCHUP_LIMIT_S:
-                    due = max(due, last_sent + 1.0 / (CATCHUP * rate * rtf))
-                wait = due - now
+                wait = anchor[0] + (head / self.fs - anchor[1]) / rtf - time.monotonic()
                 if wait > 0:
                     time.sleep(min(wait, WAIT_SLICE_S))
                     continue
+                # what is due now, DEC_BURST at most
+                limit = (anchor[1] + (time.monotonic() - anchor[0]) * rtf) * self.fs
+            else:
+                limit = math.inf
             with cv:
-                if q and q[0][1] == k:
-                    q.popleft()
+                group = []
+                while q and len(group) < DEC_BURST and q[0][0] <= limit:
+                    group.append(q.popleft())
                 cv.notify()
-            t = ns(k)
             try:
-                self.sink.write('decimated', self.v3(t, x, y), ns(ready))
+                for ready, k, x, y in group:
+                    t = ns(k)
+                    self.sink.write('decimated', self.v3(t, x, y), ns(ready))
             except Exception as exc:
                 if self._sink_failed(exc):
                     return
                 raise
-            last_sent = time.monotonic()
             with self._lock:
-                self.stats['decimated'] += 1
+                self.stats['decimated'] += len(group)
+            if rtf > 0:
+                time.sleep(DEC_PAUSE_S)
 
     def _pace(self, index: int, first: int, count: bool) -> float | None:
         """Wait until sample ``index`` is due; its lateness (s), or None when stopping.
