@@ -637,7 +637,7 @@ def test_engine_messages_are_exact_cdr_rclpy_reads():
 
 
 def test_interface_table_is_what_the_node_offers(ctx):
-    from rclpy.qos import qos_profile_system_default
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     from spindle_sim.interface import TOPICS
     from spindle_sim.ros.node import offered
@@ -649,8 +649,8 @@ def test_interface_table_is_what_the_node_offers(ctx):
         for t in TOPICS:
             # REP 2003: the system default profile (reliable, volatile), overridable
             q = node.pubs[t.key].qos_profile
-            assert q.reliability == qos_profile_system_default.reliability
-            assert q.durability == qos_profile_system_default.durability
+            assert q.reliability == ReliabilityPolicy.RELIABLE
+            assert q.durability == DurabilityPolicy.VOLATILE
             assert offered(q) == t.qos
             info = node.get_publishers_info_by_topic(names[t.key])
             assert info and info[0].topic_type == t.type
