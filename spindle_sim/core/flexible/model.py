@@ -171,14 +171,23 @@ def full_system(model, geometry: Geometry, supports, speed: float) -> FullSystem
                       unbalance=U, rotor=rotor)
 
 
-def reduction_basis(full: FullSystem, cutoff_hz: float) -> tuple[np.ndarray, int, int]:
-    """(T, modes kept, correction vectors): q_full = T z, z = (eta, u_b)."""
+def reduction_basis(full: FullSystem, cutoff_hz: float, n_modes: int | None = None
+                    ) -> tuple[np.ndarray, int, int]:
+    """(T, modes kept, correction vectors): q_full = T z, z = (eta, u_b).
+
+    The lowest fixed-interface modes are kept: those below RETAIN_FACTOR x ``cutoff_hz``, or
+    exactly the lowest ``n_modes`` when given (a rotor model keeps its basis size at every
+    operating point, so that a mode moving across the retention frequency as the inner-ring
+    stiffness changes never changes the system's size)."""
     s, b = full.shaft, full.ring
     Kss, Msb = full.K[np.ix_(s, s)], full.M[np.ix_(s, b)]
     Mss = full.M[np.ix_(s, s)]
     Psi = -np.linalg.solve(Kss, full.K[np.ix_(s, b)])
     w2, Phi = eigh(Kss, Mss)
-    keep = np.sqrt(np.clip(w2, 0, None)) / (2 * math.pi) < RETAIN_FACTOR * cutoff_hz
+    if n_modes is None:
+        keep = np.sqrt(np.clip(w2, 0, None)) / (2 * math.pi) < RETAIN_FACTOR * cutoff_hz
+    else:
+        keep = np.arange(w2.size) < int(n_modes)      # eigh: ascending
     Phi = Phi[:, keep]
     # static corrections: gravity in y and (the same shape) in x, each unbalance plane's x and y
     ones_x = np.zeros(len(s))
@@ -215,11 +224,12 @@ def _probe_rows(full: FullSystem, geometry: Geometry) -> dict:
     return rows
 
 
-def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = True
-           ) -> FlexSystem:
-    """The reduced system (see the module docstring) at ``speed`` with ``supports``."""
+def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = True,
+           n_modes: int | None = None) -> FlexSystem:
+    """The reduced system (see the module docstring) at ``speed`` with ``supports``; ``n_modes``
+    fixes the number of shaft modes kept (:func:`reduction_basis`)."""
     full = full_system(model, geometry, supports, speed)
-    T, n_modes, n_corr = reduction_basis(full, geometry.cutoff_hz)
+    T, n_modes, n_corr = reduction_basis(full, geometry.cutoff_hz, n_modes)
     rows = _probe_rows(full, geometry)
     # change of coordinates z' = S z: the first 2 x (stations) are the stations' (x, y), so
     # that every probe is a coordinate whatever the operating point's basis
@@ -381,7 +391,7 @@ class FlexibleRotor(RotorModel):
     def __init__(self, geometry: Geometry | None = None, model=None):
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
-        n = _nominal_size(self.geometry, model)
+        n, self.n_modes = _nominal_size(self.geometry, model)
         names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
         self.dof_names = names + tuple(f'q{i}' for i in range(len(names), n - 4)) + RING_NAMES
 
@@ -392,14 +402,16 @@ class FlexibleRotor(RotorModel):
 
     def build(self, model, op, inner=None) -> FlexSystem:
         return self._fit(reduce(model, self.geometry, self._supports(model, op, inner),
-                                op.speed))
+                                op.speed, n_modes=self.n_modes))
 
     def _fit(self, system: FlexSystem) -> FlexSystem:
+        # the modes kept are fixed (n_modes); only the static corrections could differ, if an
+        # operating point made one of them dependent on the modes (never seen: a bug then)
         if system.n != len(self.dof_names):
-            raise ValueError(f'the flexible rotor keeps {system.n - 4} shaft coordinates at '
-                             f'this operating point, {len(self.dof_names) - 4} at the nominal '
-                             f'one: the inner-ring stiffness moved a mode across cutoff_hz '
-                             f'({system.cutoff_hz:g} Hz); choose another cutoff')
+            raise ValueError(f'the flexible rotor has {system.n - 4} shaft coordinates at '
+                             f'this operating point ({system.n_modes} modes, '
+                             f'{system.n_corrections} static corrections), '
+                             f'{len(self.dof_names) - 4} at the nominal one')
         return system
 
     def build_many(self, model, ops, tables: bool = True) -> list:
@@ -412,7 +424,7 @@ class FlexibleRotor(RotorModel):
         table = StiffnessTable(speeds, np.zeros(1), interferences, {}, k_in)
         return [self._fit(reduce(model, self.geometry, self._supports(
             model, op, lambda side, w, op=op: table.inner(side, w, op.interference)),
-            op.speed, tables)) for op in ops]
+            op.speed, tables, n_modes=self.n_modes)) for op in ops]
 
     # -- statics and linearisation -----------------------------------------------------------
     def equilibrium(self, system) -> np.ndarray:
@@ -533,15 +545,17 @@ def _default_geometry() -> Geometry:
 
 
 @lru_cache(maxsize=8)
-def _nominal_size(geometry: Geometry, model=None) -> int:
-    """The reduced size for ``model`` (default: the configured one), counted at a nominal point
-    (10000 rpm, 4 µm, 10 µm): the modes kept do not depend on the operating point, unless one
-    sits at cutoff_hz (:meth:`FlexibleRotor._fit` says so)."""
+def _nominal_size(geometry: Geometry, model=None) -> tuple[int, int]:
+    """(reduced size, shaft modes kept) for ``model`` (default: the configured one), counted
+    by the retention frequency at a nominal point (10000 rpm, 4 µm, 10 µm). Every operating
+    point then keeps that many modes, the lowest: a mode that the inner-ring stiffness moves
+    across RETAIN_FACTOR x cutoff_hz stays (or stays out), the size never changes."""
     from ..params import RPM, UM, OperatingPoint, load_model
     model = load_model() if model is None else model
     op = OperatingPoint(speed=10000 * RPM, clearance=4 * UM, interference=10 * UM)
     sup = tuple(support_stiffness(model, side, op) for side in SIDES)
-    return reduce(model, geometry, sup, op.speed, tables=False).n
+    system = reduce(model, geometry, sup, op.speed, tables=False)
+    return system.n, system.n_modes
 
 
 __all__ = ['FlexibleRotor', 'FlexSystem', 'FullSystem', 'full_system', 'reduce',
