@@ -32,6 +32,7 @@ directly (every station is a coordinate, exact at every operating point).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
@@ -53,6 +54,9 @@ RING_NAMES = ('x_bL', 'y_bL', 'x_bR', 'y_bR')
 # model's frequencies are guaranteed (tested: within 0.5 % of the full FE model): the usual
 # component-mode-synthesis rule (modes to 1.5-2x the band of interest)
 RETAIN_FACTOR = 2.0
+ZERO_MODE = 1e-6               # |lambda dt| below this: a rigid-body (zero) mode, RK4 exact
+_BASES: dict = {}              # reduction bases by the content of what they depend on
+_BASES_MAX = 16
 
 
 @lru_cache(maxsize=4)
@@ -180,8 +184,23 @@ def reduction_basis(full: FullSystem, cutoff_hz: float, n_modes: int | None = No
     operating point, so that a mode moving across the retention frequency as the inner-ring
     stiffness changes never changes the system's size)."""
     s, b = full.shaft, full.ring
-    Kss, Msb = full.K[np.ix_(s, s)], full.M[np.ix_(s, b)]
-    Mss = full.M[np.ix_(s, s)]
+    Kss, Mss = full.K[np.ix_(s, s)], full.M[np.ix_(s, s)]
+    h = hashlib.blake2b(digest_size=16)
+    for a in (Kss, Mss, full.K[np.ix_(s, b)], full.unbalance[s]):
+        h.update(np.ascontiguousarray(a).tobytes())
+    key = (h.digest(), float(cutoff_hz), n_modes)
+    hit = _BASES.get(key)
+    if hit is not None:       # a clearance ramp: the shaft on its inner springs is unchanged
+        return hit[0].copy(), hit[1], hit[2]
+    out = _reduction_basis(full, Kss, Mss, cutoff_hz, n_modes)
+    _BASES[key] = out
+    while len(_BASES) > _BASES_MAX:
+        _BASES.pop(next(iter(_BASES)))
+    return out[0].copy(), out[1], out[2]
+
+
+def _reduction_basis(full, Kss, Mss, cutoff_hz, n_modes):
+    s, b = full.shaft, full.ring
     Psi = -np.linalg.solve(Kss, full.K[np.ix_(s, b)])
     w2, Phi = eigh(Kss, Mss)
     if n_modes is None:
@@ -208,7 +227,6 @@ def reduction_basis(full: FullSystem, cutoff_hz: float, n_modes: int | None = No
     T[np.ix_(s, np.arange(basis.shape[1]))] = basis
     T[np.ix_(s, basis.shape[1] + np.arange(nb))] = Psi
     T[np.ix_(b, basis.shape[1] + np.arange(nb))] = np.eye(nb)
-    del Msb
     return T, int(keep.sum()), int(good.sum())
 
 
@@ -342,7 +360,12 @@ def state_matrix(system: FlexSystem, z: np.ndarray, speed: float | None = None,
 
 
 def _stability(lam: np.ndarray, dt: float) -> float:
+    """RK4's largest amplification |R(lam dt)|. Eigenvalues with |lam dt| < ZERO_MODE are left
+    out: a free outer ring (rattling in a wide bore, no contact at the linearisation point) has
+    a zero eigenvalue whose rounding (|R| = 1 + 1e-11) would otherwise fail every step size and
+    ask for the most substeps (16x the work) although RK4 is exact there to O(z^5)."""
     z = lam * dt
+    z = z[np.abs(z) >= ZERO_MODE]
     return float(np.max(np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)))
 
 
