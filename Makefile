@@ -18,6 +18,7 @@ $(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	$(PY) -m spindle_sim.ros.ament_index $(VENV)
 	$(PY) -m spindle_sim.warmup
 	touch $@
 

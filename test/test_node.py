@@ -267,7 +267,12 @@ def test_parameters_apply_while_running_and_rejections_name_the_range(ctx):
         r = node.set_parameters([Parameter('publish_rate_hz', value=300.0)])[0]
         assert not r.successful and 'publish_rate_hz' in r.reason and 'whole' in r.reason
         r = node.set_parameters([Parameter('vibrometer.bandwidth_hz', value=60000.0)])[0]
-        assert not r.successful and 'vibrometer.bandwidth_hz=60000.0' in r.reason
+        assert not r.successful and 'vibrometer.bandwidth_hz' in r.reason
+        # the descriptor's maximum is what the validator allows (0.45 sample_rate_hz)
+        (d,) = node.describe_parameters(['vibrometer.bandwidth_hz'])
+        assert d.floating_point_range[0].to_value == 45000.0
+        assert node.set_parameters([Parameter('vibrometer.bandwidth_hz',
+                                              value=45000.0)])[0].successful
         r = node.set_parameters([Parameter('sample_rate_hz', value=50000.0)])[0]
         assert not r.successful and 'read-only' in r.reason
         r = node.set_parameters([Parameter('spectrum_window', value='hamming')])[0]
@@ -698,3 +703,16 @@ def test_the_executable_asks_for_udp_unless_told_otherwise():
     assert env == {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
     env = {'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
     assert middleware_defaults(env) == {} and env['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'
+
+
+def test_use_sim_time_true_is_refused_at_start_up_as_by_param_set(ctx):
+    with pytest.raises(ValueError, match='use_sim_time'):
+        SpindleSimNode(context=ctx, start=False,
+                       parameter_overrides=[Parameter('use_sim_time', value=True)])
+    node = SpindleSimNode(context=ctx, start=False)
+    try:
+        r = node.set_parameters([Parameter('use_sim_time', value=True)])[0]
+        assert not r.successful and 'use_sim_time' in r.reason
+    finally:
+        node.shutdown()
+        node.destroy_node()

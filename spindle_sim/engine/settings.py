@@ -24,6 +24,7 @@ from ..core.vibrometer import VibrometerConfig
 from ..interface import FRAME_ID, RECORDABLE
 
 DOUBLE, INTEGER, BOOL, STRING = 'double', 'integer', 'bool', 'string'
+BANDWIDTH_FRACTION = 0.45      # vibrometer.bandwidth_hz below this fraction of sample_rate_hz
 _VIB = VibrometerConfig()
 
 
@@ -208,8 +209,8 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
            'sample_rate_hz / publish_rate_hz (samples per block)')
     _whole('decimated_rate_hz', fs / values['decimated_rate_hz'],
            'sample_rate_hz / decimated_rate_hz (decimation factor)')
-    check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0, 0.45 * fs,
-                'Hz (0.45 sample_rate_hz)')
+    check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0,
+                BANDWIDTH_FRACTION * fs, f'Hz ({BANDWIDTH_FRACTION:g} sample_rate_hz)')
     vibrometer_config(values).validate()
     return op
 
@@ -241,6 +242,17 @@ def check_unbalance_force(model: SpindleModel, op, values: dict, speed_now_rpm=N
             f'force of {force:.0f} N, beyond the {cap:.0f} N a support holds within the bore '
             f'contact model at clearance_um={values["clearance_um"]:g}; allowed unbalance at '
             f'this speed up to {cap / (w * w) / GMM:.0f} g mm (or a lower speed)')
+
+
+def spec_for(name: str, values: dict) -> Spec:
+    """The spec of ``name`` with the range that the read-only ``values`` (set at start-up)
+    make exact: ``vibrometer.bandwidth_hz`` up to BANDWIDTH_FRACTION x sample_rate_hz (so a
+    descriptor never advertises a maximum that the validator refuses)."""
+    spec = SPEC[name]
+    if name == 'vibrometer.bandwidth_hz' and 'sample_rate_hz' in values:
+        spec = replace(spec, high=max(spec.low, BANDWIDTH_FRACTION *
+                                      float(values['sample_rate_hz'])))
+    return spec
 
 
 def record_topics(text: str) -> tuple:
@@ -286,5 +298,5 @@ IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
                     for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
                               'clipping')}
 
-__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'record_topics', 'RECORDABLE',
+__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'spec_for', 'BANDWIDTH_FRACTION', 'record_topics', 'RECORDABLE',
            'model_for', 'vibrometer_config', 'IDEAL_VIBROMETER']

@@ -71,10 +71,13 @@ class SpindleSimNode(Node):
         path = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
         self._model = model or load_model(path or None)
         own = S.model_defaults(self._model)
+        declared = {}
         for spec in S.SPECS:
             if spec.name != 'model_config':
-                self.declare_parameter(spec.name, own.get(spec.name, spec.default),
-                                       descriptor(spec))
+                # ranges that the read-only values declared before make exact (bandwidth)
+                spec = S.spec_for(spec.name, declared)
+                declared[spec.name] = self.declare_parameter(
+                    spec.name, own.get(spec.name, spec.default), descriptor(spec)).value
         self._values = {s.name: self.get_parameter(s.name).value for s in S.SPECS}
         S.validate(self._values, list(self._values), self._model)   # ValueError: bad start
         # rclpy's QoS overrides: qos_overrides.<topic>.publisher.{history,depth,reliability}
