@@ -19,6 +19,7 @@
     sample_rate_hz: 100000.0              # Hz, 1000 to 1e6 (read-only): vibrometer sampling
     publish_rate_hz: 100.0                # Hz, 10 to 1000: blocks per simulated second
     decimated_rate_hz: 1000.0             # Hz, 10 to 100000 (read-only)
+    wideband_rate_hz: 4000.0              # Hz, 10 to 100000 (read-only)
     real_time_factor: 1.0                 # 0 to 100; 0 = as fast as possible
     # spectrum and diagnostics
     spectrum_window: hann                 # hann | flattop | boxcar

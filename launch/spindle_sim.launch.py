@@ -22,16 +22,16 @@ ARGUMENTS = (
     ('params_file', str, 'parameters YAML (ros__parameters); default: the packaged '
                          'share/spindle_sim/config/spindle_sim.yaml'),
     ('namespace', str, 'ROS namespace of the node and its relative topics; default: none'),
-    ('log_level', str, 'the node\'s log level: debug, info, warn, error, fatal; default: info'),
-    ('speed_rpm', float, 'spindle speed, rpm, 0 to 24000; default: the params file\'s'),
+    ('log_level', str, "the node's log level: debug, info, warn, error, fatal; default: info"),
+    ('speed_rpm', float, "spindle speed, rpm, 0 to 24000; default: the params file's"),
     ('clearance_um', float, 'outer-ring to pedestal-bore clearance fit C_0, um, 0 to 30; '
-                            'default: the params file\'s'),
+                            "default: the params file's"),
     ('interference_um', float, 'inner-ring to shaft interference fit Delta I, um, 0 to 30; '
-                               'default: the params file\'s'),
-    ('rotor_model', str, 'flexible (FE shaft, probe at the shaft end) or lumped (the paper\'s '
-                         '6-DOF rotor); default: the params file\'s'),
+                               "default: the params file's"),
+    ('rotor_model', str, "flexible (FE shaft, probe at the shaft end) or lumped (the paper's "
+                         "6-DOF rotor); default: the params file's"),
     ('record_path', str, 'MCAP recording of every published topic: a .mcap file, or a folder '
-                         'for time-stamped files; default: the params file\'s (none)'),
+                         "for time-stamped files; default: the params file's (none)"),
 )
 PARAMETERS = ('speed_rpm', 'clearance_um', 'interference_um', 'rotor_model', 'record_path')
 LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal')

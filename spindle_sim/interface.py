@@ -61,9 +61,42 @@ TOPICS = (
     Topic('decimated', 'vibrometer/displacement_decimated', 'geometry_msgs/msg/Vector3Stamped',
           Qos(100), 'decimated_rate_hz, one sample per message, evenly paced',
           'vector.x, vector.y in m, z = 0', 'Foxglove / PlotJuggler / rqt_plot: .vector.x, .y'),
+    Topic('wideband', 'vibrometer/displacement_wideband', 'geometry_msgs/msg/Vector3Stamped',
+          Qos(100), 'wideband_rate_hz (4 kHz), one sample per message, evenly paced',
+          'vector.x, vector.y in m, z = 0; flat to 0.4 x wideband_rate_hz (1.6 kHz: 4X at '
+          '24000 rpm)', 'Foxglove / PlotJuggler: .vector.x, .vector.y against header.stamp'),
+    Topic('spectrum_x', 'vibrometer/spectrum/x', 'geometry_msgs/msg/PolygonStamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
+          'polygon.points[k]: x = frequency in Hz, y = amplitude in m (x direction), z = 0',
+          'Foxglove Plot, x axis "path (current)": .polygon.points[:].x against [:].y'),
+    Topic('spectrum_y', 'vibrometer/spectrum/y', 'geometry_msgs/msg/PolygonStamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
+          'polygon.points[k]: x = frequency in Hz, y = amplitude in m (y direction), z = 0',
+          'as vibrometer/spectrum/x'),
+    Topic('amplitude_1x', 'vibrometer/harmonics/amplitude_1x', 'geometry_msgs/msg/Vector3Stamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
+          '1X amplitude of the measured x, y in m (fit over the last second), z = 0',
+          'Foxglove / PlotJuggler: .vector.x, .vector.y'),
+    Topic('phase_1x', 'vibrometer/harmonics/phase_1x', 'geometry_msgs/msg/Vector3Stamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
+          '1X phase of x, y in rad: x = a + A cos(theta - phase), theta the shaft angle',
+          'Foxglove / PlotJuggler: .vector.x, .vector.y'),
+    Topic('amplitude_2x', 'vibrometer/harmonics/amplitude_2x', 'geometry_msgs/msg/Vector3Stamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
+          '2X amplitude of the measured x, y in m, z = 0', 'as amplitude_1x'),
+    Topic('phase_2x', 'vibrometer/harmonics/phase_2x', 'geometry_msgs/msg/Vector3Stamped',
+          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
+          '2X phase of x, y in rad (A cos(2 theta - phase))', 'as phase_1x'),
+    Topic('state', 'spindle/state', 'sensor_msgs/msg/JointState', Qos(SYSTEM_DEFAULT_DEPTH),
+          'once per block (publish_rate_hz)',
+          'joints spindle (position: shaft angle in rad, wrapped to [0, 2 pi); velocity: speed '
+          'in rad/s), target_speed (velocity, rad/s), clearance and interference (position, m, '
+          'as simulated: ramped), unbalance (position, kg m)',
+          'Foxglove / PlotJuggler: .velocity[0], .position[2] ...'),
     Topic('spectrum', 'vibrometer/spectrum', 'std_msgs/msg/Float64MultiArray',
           Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
-          'amplitudes in um, x row then y row; bin_hz=<df> in layout.dim[1].label', 'code'),
+          'amplitudes in um, x row then y row; bin_hz=<df> in layout.dim[1].label (kept for '
+          'code and old recordings; vibrometer/spectrum/x, /y are the SI ones)', 'code'),
     Topic('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
           Qos(SYSTEM_DEFAULT_DEPTH), '1 Hz (wall clock; once per simulated second when headless)',
           'strings, units in the keys', 'rqt_runtime_monitor, Foxglove Diagnostics panel'),
@@ -71,6 +104,8 @@ TOPICS = (
           'simulated time of the last published sample', 'use_sim_time subscribers'),
 )
 TOPIC = {t.key: t for t in TOPICS}
+STATE_JOINTS = ('spindle', 'target_speed', 'clearance', 'interference', 'unbalance')
+HARMONIC_KEYS = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'phase_2x')
 
 # record_topics names (relative, as before): the topic names without a leading '/'
 RECORDABLE = tuple(t.name.lstrip('/') for t in TOPICS)
@@ -86,4 +121,4 @@ def topic_by_name(name: str) -> Topic:
 
 
 __all__ = ['NODE_NAME', 'FRAME_ID', 'Qos', 'Topic', 'TOPICS', 'TOPIC', 'RECORDABLE',
-           'SYSTEM_DEFAULT_DEPTH', 'topic_by_name']
+           'SYSTEM_DEFAULT_DEPTH', 'STATE_JOINTS', 'HARMONIC_KEYS', 'topic_by_name']

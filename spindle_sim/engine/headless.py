@@ -54,7 +54,9 @@ def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
     step = check_range('step_s', step_s, *RUN_RANGES['step_s'])
     fs = float(round(1.0 / step, 6))
     v = dict(S.defaults(), **S.model_defaults(model))
-    for k in ('publish_rate_hz', 'decimated_rate_hz'):
+    if 'wideband_rate_hz' not in overrides:    # the nearest whole fraction of this rate
+        v['wideband_rate_hz'] = fs / max(1, round(fs / v['wideband_rate_hz']))
+    for k in ('publish_rate_hz', 'decimated_rate_hz', 'wideband_rate_hz'):
         ratio = fs / v[k]
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise ValueError(f'step_s={step_s:g}: the sample rate {fs:g} Hz must be a whole '

@@ -81,10 +81,13 @@ class Measurement:
         self.vib = Vibrometer(S.vibrometer_config(values))
         self.decim = Decimator(int(round(self.fs / values['decimated_rate_hz'])), self.fs,
                                first_index=1)
+        self.wide = Decimator(int(round(self.fs / values['wideband_rate_hz'])), self.fs,
+                              first_index=1)
         # the longest window plus the chunk measured ahead of publishing
         cap = max(int(self.fs * DIAG_WINDOW_S), int(S.SPEC['spectrum_size'].high)) + \
             chunk_samples
         self.ring = Ring(2, cap)
+        self.angles = Ring(1, cap)              # shaft angle (mod 2 pi) of every sample
         self.lock = threading.Lock()
         self.poincare = collections.deque(maxlen=POINCARE_KEEP)
         self._extent = collections.deque(maxlen=256)      # (last index, min xy, max xy)
@@ -110,8 +113,11 @@ class Measurement:
                                     true_xy[1] - self.reference[1], blk.angles)
         blk.dec_k, blk.dec = self.decim.process(blk.meas)
         blk.ready = blk.dec_k + self.decim.delay    # input index that completes each output
+        blk.wide_k, blk.wide = self.wide.process(blk.meas)
+        blk.wide_ready = blk.wide_k + self.wide.delay
         self.clipped = self.vib.clipped
         self.ring.write(blk.meas)
+        self.angles.write(np.mod(blk.angles, 2 * math.pi)[None, :])
         self._poincare(blk)
         with self.lock:
             self._extent.append((blk.first + n - 1, true_xy.min(axis=1), true_xy.max(axis=1)))
@@ -136,6 +142,29 @@ class Measurement:
         amp *= scale
         amp[:, 0] *= 0.5
         return amp, self.fs / size
+
+    def harmonics(self, end: int, speed_rpm: float, orders=(1, 2)):
+        """{order: (amplitude m (2,), phase rad (2,))} of the measured x, y over the last
+        DIAG_WINDOW_S up to sample ``end``, by least squares on the shaft angle theta:
+        x = a + sum A_o cos(o theta - phase_o) (phase: how far the o-th peak lags the shaft's
+        zero angle). None when there is nothing to fit (standstill, less than two turns)."""
+        f_rot = speed_rpm / 60.0
+        n = int(self.fs * DIAG_WINDOW_S)
+        xy = self.ring.latest(n, end)
+        th = self.angles.latest(n, end)[0]
+        if f_rot <= 0 or xy.shape[1] < 2 * self.fs / f_rot or th.size != xy.shape[1]:
+            return None
+        stride = max(1, -(-xy.shape[1] // HARMONIC_SAMPLES))
+        xy, th = xy[:, ::stride], th[::stride]
+        cols = [np.ones_like(th)]
+        for o in orders:
+            cols += [np.cos(o * th), np.sin(o * th)]
+        coef, *_ = np.linalg.lstsq(np.column_stack(cols), xy.T, rcond=None)
+        out = {}
+        for i, o in enumerate(orders):
+            c, s_ = coef[1 + 2 * i], coef[2 + 2 * i]          # (2,) each: x, y
+            out[o] = (np.hypot(c, s_), np.arctan2(s_, c))
+        return out
 
     def snapshot(self, end: int, speed_rpm: float, steady: bool) -> dict:
         """Amplitudes (measured p-p, 1X / 2X, true p-p) over the last second up to sample

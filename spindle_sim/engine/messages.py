@@ -80,6 +80,39 @@ class CloudPacker:
         return bytes(buf)
 
 
+class PolygonPacker:
+    """Exact CDR of a ``geometry_msgs/PolygonStamped`` curve (points x, y; z = 0, float32):
+    a template per size, stamp and points written in place (a spectrum of 8193 bins would
+    take ~0.1 s through the generic encoder)."""
+
+    def __init__(self, frame_id: str):
+        self.frame_id = frame_id
+        self._size = -1
+
+    def pack(self, stamp_ns: int, x: np.ndarray, y: np.ndarray) -> bytes:
+        n = int(np.size(x))
+        if n != self._size:
+            msg = cdr.PolygonStamped(cdr.Header(cdr.Time(0, 0), self.frame_id), cdr.Polygon(
+                [cdr.Point32(0.0, 0.0, 0.0) for _ in range(n)]))
+            self._bytes = bytearray(cdr.encode('geometry_msgs/msg/PolygonStamped', msg))
+            self._data = len(self._bytes) - 12 * n
+            self._block = np.zeros((n, 3), dtype='<f4')
+            self._size = n
+        self._block[:, 0] = x
+        self._block[:, 1] = y
+        _STAMP.pack_into(self._bytes, 4, *divmod(int(stamp_ns), 10 ** 9))
+        self._bytes[self._data:] = self._block.tobytes()
+        return bytes(self._bytes)
+
+
+def joint_state(stamp_ns: int, frame_id: str, names, position, velocity) -> bytes:
+    """``sensor_msgs/JointState`` (no effort)."""
+    return cdr.encode('sensor_msgs/msg/JointState', cdr.JointState(
+        header=cdr.Header(cdr.Time.from_ns(int(stamp_ns)), frame_id), name=list(names),
+        position=np.asarray(position, dtype=np.float64),
+        velocity=np.asarray(velocity, dtype=np.float64)))
+
+
 def clock(ns: int) -> bytes:
     return cdr.encode('rosgraph_msgs/msg/Clock', cdr.Clock(cdr.Time.from_ns(int(ns))))
 
@@ -116,5 +149,6 @@ def diagnostics(stamp_ns: int, name: str, hardware_id: str, level: int, message:
         header=cdr.Header(cdr.Time.from_ns(int(stamp_ns)), ''), status=[status]))
 
 
-__all__ = ['SampleClock', 'CloudPacker', 'clock', 'spectrum', 'diagnostics', 'fmt',
+__all__ = ['SampleClock', 'CloudPacker', 'PolygonPacker', 'joint_state', 'clock', 'spectrum',
+           'diagnostics', 'fmt',
            'SPECTRUM_LABEL', 'OK', 'WARN', 'ERROR', 'STALE']

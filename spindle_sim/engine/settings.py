@@ -81,6 +81,10 @@ SPECS = (
          'rate of vibrometer/displacement_decimated (sample_rate_hz / decimated_rate_hz a '
          'whole number); flat to 0.4x this rate, 80 dB anti-aliasing', 10.0, 100000.0,
          read_only=True, group='startup'),
+    Spec('wideband_rate_hz', 4000.0, 'Hz',
+         'rate of vibrometer/displacement_wideband (sample_rate_hz / wideband_rate_hz a '
+         'whole number); flat to 0.4x this rate (1.6 kHz: 4X at 24000 rpm)', 10.0, 100000.0,
+         read_only=True, group='startup'),
     Spec('real_time_factor', 1.0, '1',
          'simulated seconds per wall-clock second; 0 = as fast as possible', 0.0, 100.0,
          group='pacing'),
@@ -209,6 +213,8 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
            'sample_rate_hz / publish_rate_hz (samples per block)')
     _whole('decimated_rate_hz', fs / values['decimated_rate_hz'],
            'sample_rate_hz / decimated_rate_hz (decimation factor)')
+    _whole('wideband_rate_hz', fs / values['wideband_rate_hz'],
+           'sample_rate_hz / wideband_rate_hz (decimation factor)')
     check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0,
                 BANDWIDTH_FRACTION * fs, f'Hz ({BANDWIDTH_FRACTION:g} sample_rate_hz)')
     vibrometer_config(values).validate()
@@ -298,5 +304,6 @@ IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
                     for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
                               'clipping')}
 
-__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'spec_for', 'BANDWIDTH_FRACTION', 'record_topics', 'RECORDABLE',
+__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'spec_for', 'BANDWIDTH_FRACTION',
+           'record_topics', 'RECORDABLE',
            'model_for', 'vibrometer_config', 'IDEAL_VIBROMETER']

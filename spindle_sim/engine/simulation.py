@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from ..core.rotor import DEFAULT_ROTOR, rotor_model
+from ..interface import STATE_JOINTS
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
@@ -43,8 +44,8 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-DEC_BURST = 4                  # decimated samples sent back to back at most ...
-DEC_PAUSE_S = 0.0005           # ... then a pause (catching up at <= 8 kHz, never a burst)
+DEC_BURST = 8                  # decimated and wideband samples sent back to back at most ...
+DEC_PAUSE_S = 0.0005           # ... then a pause (catching up at <= 16 kHz, never a burst)
 DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
 DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
 
@@ -72,6 +73,7 @@ class Simulation:
         frame = values['frame_id']
         self.cloud = M.CloudPacker(frame, self.fs)
         self.v3 = Vector3StampedPacker(frame).pack
+        self._polygon = {k: M.PolygonPacker(frame) for k in ('spectrum_x', 'spectrum_y')}
         self.reporter = DiagnosticsReporter()
         self._stop = threading.Event()
         self._rtf_changed = threading.Event()
@@ -258,34 +260,43 @@ class Simulation:
         each when due on a schedule of its own; else they are written here, in order."""
         n = blk.states.shape[0]
         size = blk.block
-        meas, dec_k, dec, ready = blk.meas, blk.dec_k, blk.dec, blk.ready
+        meas = blk.meas
         write, ns = self.sink.write, self.clock.ns
+        # both sampled streams, in the order their samples are complete
+        ready = np.concatenate([blk.ready, blk.wide_ready])
+        order = np.argsort(ready, kind='stable')
+        ready = ready[order].tolist()
+        idx = np.concatenate([blk.dec_k, blk.wide_k])[order].tolist()
+        xs = np.concatenate([blk.dec[0], blk.wide[0]])[order].tolist()
+        ys = np.concatenate([blk.dec[1], blk.wide[1]])[order].tolist()
+        keys = [('decimated', 'wideband')[i >= blk.dec_k.size] for i in order.tolist()]
+        total = len(ready)
         d = 0
-        if paced and dec_k.size:
+        if paced and total:
             with self._dec_cv:
                 # as fast as possible nothing is late: wait for the decimated thread; paced,
                 # a decimated stream stalled for DEC_QUEUE_S loses its oldest (counted)
                 while (self._rtf <= 0 and len(self._dec_queue) > DEC_QUEUE_MIN
                        and not self._stop.is_set()):
                     self._dec_cv.wait(0.05)
-                most = max(DEC_QUEUE_MIN, int(DEC_QUEUE_S * self.meas.values['decimated_rate_hz']))
+                rate = (self.meas.values['decimated_rate_hz'] +
+                        self.meas.values['wideband_rate_hz'])
+                most = max(DEC_QUEUE_MIN, int(DEC_QUEUE_S * rate))
                 while len(self._dec_queue) > most:
                     self._dec_queue.popleft()
                     self.stats['decimated_dropped'] += 1
-                self._dec_queue.extend(zip(ready.tolist(), dec_k.tolist(), dec[0].tolist(),
-                                           dec[1].tolist()))
+                self._dec_queue.extend(zip(ready, idx, xs, ys, keys))
                 self._dec_cv.notify()
-            d = dec_k.size
+            d = total
         for j0 in range(0, n, size):
             first = blk.first + j0
             last = first + min(size, n - j0) - 1
             try:
                 # unpaced: the decimated samples completed within this block, each logged at
                 # the time its last input sample exists (the log times stay in order)
-                while d < dec_k.size and ready[d] <= last:
-                    t = ns(int(dec_k[d]))
-                    write('decimated', self.v3(t, float(dec[0, d]), float(dec[1, d])),
-                          ns(int(ready[d])))
+                while d < total and ready[d] <= last:
+                    t = ns(idx[d])
+                    write(keys[d], self.v3(t, xs[d], ys[d]), ns(ready[d]))
                     d += 1
                 lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
@@ -293,12 +304,19 @@ class Simulation:
                 stamp, t_last = ns(first), ns(last)
                 write('displacement', self.cloud.pack(stamp, meas[:, j0:j0 + size]), t_last)
                 write('clock', M.clock(t_last), t_last)
+                write('state', self._state(blk, last - blk.first, t_last), t_last)
                 if last >= self._next_spectrum and last >= self.meas.values['spectrum_size']:
                     spec = self.meas.spectrum(last)
                     if spec is not None:
                         write('spectrum', M.spectrum(*spec), t_last)
+                        amp, df = spec
+                        f = np.arange(amp.shape[1]) * df
+                        for key, row in (('spectrum_x', 0), ('spectrum_y', 1)):
+                            write(key, self._polygon[key].pack(t_last, f, amp[row] * 1e-6),
+                                  t_last)
                         with self._lock:
                             self.stats['spectra'] += 1
+                    self._harmonics(blk, last, t_last)
                     self._next_spectrum = last + max(1, int(round(
                         self.fs / self.meas.values['spectrum_rate_hz'])))
             except Exception as exc:
@@ -314,8 +332,32 @@ class Simulation:
                 st['max_lateness'] = max(st['max_lateness'], lateness)
         if not paced:
             with self._lock:
-                self.stats['decimated'] += int(dec_k.size)
+                self.stats['decimated'] += int(blk.dec_k.size)
         return True
+
+    def _state(self, blk, j: int, t_ns: int) -> bytes:
+        """spindle/state at row ``j`` of ``blk``: the shaft angle and speed there (the speed
+        linear over the chunk: a ramp's), the target speed, the fits as simulated."""
+        n = blk.states.shape[0]
+        omega = blk.omega0 + (blk.omega1 - blk.omega0) * (j + 1) / n
+        applied = self.integ.applied
+        pos = [float(blk.angles[j]) % (2 * math.pi), 0.0, applied['clearance_um'] * 1e-6,
+               applied['interference_um'] * 1e-6, float(self.integ.model.unbalance)]
+        vel = [omega, self.integ.omega_target, 0.0, 0.0, 0.0]
+        return M.joint_state(t_ns, '', STATE_JOINTS, pos, vel)
+
+    def _harmonics(self, blk, last: int, t_ns: int) -> None:
+        """1X / 2X amplitudes and phases (vibrometer/harmonics/...), while not ramping."""
+        if not blk.steady:
+            return
+        h = self.meas.harmonics(last, blk.omega1 * 30 / math.pi)
+        if h is None:
+            return
+        for o in (1, 2):
+            amp, phase = h[o]
+            self.sink.write(f'amplitude_{o}x', self.v3(t_ns, float(amp[0]), float(amp[1])), t_ns)
+            self.sink.write(f'phase_{o}x', self.v3(t_ns, float(phase[0]), float(phase[1])),
+                            t_ns)
 
     def _sink_failed(self, exc) -> bool:
         """True (and the engine stopping) when ``exc`` came from a sink that is gone."""
@@ -358,15 +400,15 @@ class Simulation:
                     group.append(q.popleft())
                 cv.notify()
             try:
-                for ready, k, x, y in group:
+                for ready, k, x, y, key in group:
                     t = ns(k)
-                    self.sink.write('decimated', self.v3(t, x, y), ns(ready))
+                    self.sink.write(key, self.v3(t, x, y), ns(ready))
             except Exception as exc:
                 if self._sink_failed(exc):
                     return
                 raise
             with self._lock:
-                self.stats['decimated'] += len(group)
+                self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
             if rtf > 0:
                 time.sleep(DEC_PAUSE_S)
 

@@ -25,8 +25,9 @@ from rosbags.typesys import Stores, get_typestore
 
 __all__ = [
     'CDR_HEADER', 'POINTFIELD_DTYPES', 'SUPPORTED_TYPES', 'TYPESTORE', 'Clock', 'DiagnosticArray',
-    'DiagnosticStatus', 'Float64MultiArray', 'Header', 'KeyValue', 'MultiArrayDimension',
-    'MultiArrayLayout', 'Point', 'PointCloud2', 'PointField', 'PointStamped', 'Time', 'Vector3',
+    'DiagnosticStatus', 'Float64MultiArray', 'Header', 'JointState', 'KeyValue',
+    'MultiArrayDimension', 'MultiArrayLayout', 'Point', 'Point32', 'Polygon', 'PolygonStamped',
+    'PointCloud2', 'PointField', 'PointStamped', 'Time', 'Vector3',
     'Vector3Stamped', 'cloud_arrays', 'decode', 'deserialize', 'displacement_cloud', 'encode',
     'spectrum_array', 'type_name_of',
 ]
@@ -109,9 +110,14 @@ KeyValue = _message_class('diagnostic_msgs/msg/KeyValue')
 DiagnosticStatus = _message_class('diagnostic_msgs/msg/DiagnosticStatus')
 DiagnosticArray = _message_class('diagnostic_msgs/msg/DiagnosticArray')
 Clock = _message_class('rosgraph_msgs/msg/Clock')
+Point32 = _message_class('geometry_msgs/msg/Point32')
+Polygon = _message_class('geometry_msgs/msg/Polygon')
+PolygonStamped = _message_class('geometry_msgs/msg/PolygonStamped')
+JointState = _message_class('sensor_msgs/msg/JointState')
 SUPPORTED_TYPES = ('sensor_msgs/msg/PointCloud2', 'geometry_msgs/msg/Vector3Stamped',
                    'geometry_msgs/msg/PointStamped', 'std_msgs/msg/Float64MultiArray',
-                   'diagnostic_msgs/msg/DiagnosticArray', 'rosgraph_msgs/msg/Clock')
+                   'diagnostic_msgs/msg/DiagnosticArray', 'rosgraph_msgs/msg/Clock',
+                   'geometry_msgs/msg/PolygonStamped', 'sensor_msgs/msg/JointState')
 
 
 def _canon(type_name: str) -> str:
