@@ -20,11 +20,9 @@ from test_node import NS, spin_until, start, stop
 
 from bags import read_bag
 
-TOPICS = {'/vibrometer/displacement': 'sensor_msgs/msg/PointCloud2',
-          '/vibrometer/displacement_decimated': 'geometry_msgs/msg/Vector3Stamped',
-          '/vibrometer/spectrum': 'std_msgs/msg/Float64MultiArray',
-          '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-          '/clock': 'rosgraph_msgs/msg/Clock'}
+from spindle_sim.interface import TOPICS as TABLE  # noqa: E402
+
+TOPICS = {t.absolute: t.type for t in TABLE}
 
 
 def _rosbags_samples(path):
@@ -70,6 +68,12 @@ def test_recording_matches_what_was_published(ctx, tmp_path):
     np.testing.assert_array_equal(x[idx], got_xy[0])          # bit for bit what was received
     assert set(counts) == set(TOPICS) and counts['/vibrometer/displacement'] == len(x) // 1000
     assert counts['/vibrometer/displacement_decimated'] >= 1000
+    assert counts['/vibrometer/displacement_wideband'] >= 4000
+    # the file's messages are in log-time order (a reader without the indexes sees them so)
+    from mcap.reader import make_reader
+    with open(path, 'rb') as f:
+        times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert times == sorted(times)
     x2, schemas, meta = _mcap_samples(path)
     np.testing.assert_array_equal(x2, x)
     for topic, type_name in TOPICS.items():
@@ -80,7 +84,7 @@ def test_recording_matches_what_was_published(ctx, tmp_path):
     text = schemas['/vibrometer/displacement'].data.decode()
     assert '\n' + '=' * 80 + '\nMSG: std_msgs/Header\n' in text
     assert yaml.safe_load(meta['/vibrometer/displacement']['offered_qos_profiles'])[0][
-        'reliability'] == 'best_effort'
+        'reliability'] == 'reliable'                    # REP 2003: what the node offers
     assert yaml.safe_load(meta['/diagnostics']['offered_qos_profiles'])[0][
         'reliability'] == 'reliable'
     with BagReader(path) as r:

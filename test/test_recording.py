@@ -46,7 +46,7 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             key = next(k for k, n in names.items() if n == conn.topic)
             assert bytes(raw) == msgs[key]                   # stored as published
             r.deserialize(raw, conn.msgtype)                  # and rosbags decodes it
-        assert counts == {n: 50 for n in names.values()}
+        assert counts == {names[k]: 50 for k in msgs}
         qos = {c.topic: str(c.ext.offered_qos_profiles).lower() for c in r.connections}
         assert 'best_effort' not in qos['/vibrometer/displacement']   # REP 2003: reliable
         assert 'best_effort' in qos['/clock']                          # as offered

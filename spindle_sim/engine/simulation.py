@@ -44,7 +44,7 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-DEC_BURST = 8                  # decimated and wideband samples sent back to back at most ...
+DEC_BURST = 8                  # samples of one sampled topic sent back to back at most ...
 DEC_PAUSE_S = 0.0005           # ... then a pause (catching up at <= 16 kHz, never a burst)
 DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
 DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
@@ -370,8 +370,8 @@ class Simulation:
     def _decimated_loop(self) -> None:
         """The decimated stream on its own schedule: each sample when the sample it needs is
         due (the publish thread's pacing anchor). After a stall (a descheduled process, a
-        loaded machine) it catches up in groups of at most DEC_BURST samples with a pause of
-        DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep last 10)
+        loaded machine) it catches up in groups of at most DEC_BURST samples per topic with a
+        pause of DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep last 10)
         keeps every sample. (One wake-up per group, not per sample: under load every wake-up
         waits for the CPU and the GIL, ~0.5-1 ms, which per sample would never catch up.)"""
         q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
@@ -395,8 +395,12 @@ class Simulation:
             else:
                 limit = math.inf
             with cv:
-                group = []
-                while q and len(group) < DEC_BURST and q[0][0] <= limit:
+                group, per = [], {}
+                while q and q[0][0] <= limit:
+                    key = q[0][4]
+                    if per.get(key, 0) >= DEC_BURST:
+                        break
+                    per[key] = per.get(key, 0) + 1
                     group.append(q.popleft())
                 cv.notify()
             try:

@@ -24,7 +24,7 @@ from ..interface import TOPIC, TOPICS
 from ..io.mcap_writer import BagWriter, QosProfile
 
 QUEUE_MAX = 4096            # messages waiting for the writer at most (~1-4 s of data)
-REORDER_NS = 200_000_000    # log time the background writer holds to write in order (sim ns)
+REORDER_NS = 2_000_000_000  # log time the background writer holds to write in order (sim ns)
 
 
 def resolve_path(path: str) -> str:
@@ -132,7 +132,8 @@ class BackgroundSink:
 
     def _run(self) -> None:
         # The node's threads (blocks, decimated samples, the diagnostics timer) write at nearly
-        # but not exactly log-time order: a heap holds REORDER_NS of log time, so the file's
+        # but not exactly log-time order (the decimated thread can lag the blocks by a few
+        # hundred ms of simulated time): a heap holds REORDER_NS of log time, so the file's
         # messages are in log-time order (what a reader without the indexes sees).
         heap, seq, newest = [], 0, -1
         try:
