@@ -371,7 +371,8 @@ class Simulation:
         """The decimated stream on its own schedule: each sample when the sample it needs is
         due (the publish thread's pacing anchor). After a stall (a descheduled process, a
         loaded machine) it catches up in groups of at most DEC_BURST samples per topic with a
-        pause of DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep last 10)
+        pause of DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep
+        last 10)
         keeps every sample. (One wake-up per group, not per sample: under load every wake-up
         waits for the CPU and the GIL, ~0.5-1 ms, which per sample would never catch up.)"""
         q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
