@@ -314,13 +314,11 @@ def test_a_sink_that_fails_ends_the_headless_run_with_its_error(model):
 
 
 # unbalance 2000 g mm at 24000 rpm is refused (its force is beyond what a bore holds), so a
-# mid value runs an unbalance at speed: the validator allows it (up to ~135 g mm at 24000 rpm
-# and clearance 30 um), but with that clearance the run diverges (from ~20 g mm the loose ring
-# presses more than the contact table's 4 um into its bore): a gap between the two, kept here
+# mid value runs an unbalance at speed: at 24000 rpm and clearance 30 um a loose ring flung
+# across its gap presses deeper than the contact table reaches; the validator's rattling check
+# (an energy bound, then a trial run) refuses it by name instead of accepting a diverging run
 UNBALANCED = 50.0
-LOOSE_RING = pytest.mark.xfail(strict=True, reason='accepted by the validator, diverges')
-CORNERS = [pytest.param(n, c, u, i, marks=LOOSE_RING) if (n, c, u) == (24000.0, 30.0, UNBALANCED)
-           else (n, c, u, i) for n in (0.0, 24000.0) for c in (0.0, 30.0)
+CORNERS = [(n, c, u, i) for n in (0.0, 24000.0) for c in (0.0, 30.0)
            for u in (0.0, UNBALANCED, 2000.0) for i in (0.0, 30.0)]
 
 
@@ -336,7 +334,7 @@ def test_corners_of_the_parameter_box_integrate_or_are_refused_by_name(
         text = str(e)
         assert (('unbalance_gmm' in text and 'speed_rpm' in text)
                 or ('clearance_um' in text and 'closes' in text)), text
-        assert unbalance > UNBALANCED, text
+        assert unbalance >= UNBALANCED, text
         return
     log = Log()
     sim = Simulation(values, model, Collect(), log)

@@ -208,6 +208,7 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
             check_clearance_domain(m, replace(op, speed=w))
     if touched | (set(changed) & {'unbalance_gmm'}) or speed_now_rpm is None:
         check_unbalance_force(m, op, values, speed_now_rpm)
+        check_rattling(m, op, values)
     fs = values['sample_rate_hz']
     _whole('publish_rate_hz', fs / values['publish_rate_hz'],
            'sample_rate_hz / publish_rate_hz (samples per block)')
@@ -259,6 +260,71 @@ def spec_for(name: str, values: dict) -> Spec:
         spec = replace(spec, high=max(spec.low, BANDWIDTH_FRACTION *
                                       float(values['sample_rate_hz'])))
     return spec
+
+
+TRIAL_S = 0.4                  # simulated seconds of the trial run of a rattling check
+TRIAL_SUBSTEPS = 16
+
+
+def rattling_bound(model: SpindleModel, op) -> float:
+    """The largest unbalance (kg m) whose rotating force F = U w^2, doing its work over the
+    whole gap of a support (F x 2 C_eff), the bore contact stores within the contact table's
+    reach: above it an outer ring flung across its clearance could press deeper than the model
+    holds. A sufficient bound (conservative: the ring is not flung at every turn); inf at
+    standstill or with no gap."""
+    import math
+
+    import numpy as np
+
+    from ..core.clearance import TABLE_REACH, contact_law, effective_clearance, support_force
+    w = op.speed
+    if w <= 0.0:
+        return math.inf
+    k, n, gc, hc, nb, series = contact_law(model)
+    bound = math.inf
+    for side in ('left', 'right'):
+        c = effective_clearance(model, side, op.clearance, w)
+        if c <= 0.0:
+            continue
+        c_s = c * nb if series else c
+        d = np.linspace(0.0, TABLE_REACH, 65)
+        f = np.array([abs(support_force(c_s + x, 0.0, c, k, n, gc, hc, nb, series)[0])
+                      for x in d])
+        energy = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(d)))
+        bound = min(bound, energy / (2.0 * c) / (w * w))
+    return bound
+
+
+def check_rattling(model: SpindleModel, op, values: dict) -> None:
+    """Refuse an operating point whose unbalance could fling a loose outer ring deeper into
+    its bore than the contact model reaches (the run would diverge): above the sufficient
+    :func:`rattling_bound` a trial run decides, TRIAL_S of simulated time from the static
+    equilibrium with the rotor model and sample rate of ``values``; if it diverges the point
+    is refused, naming speed, clearance and unbalance. (A run accepted so can still diverge
+    later, far from its start: it is then reset and reported, as always.)"""
+    if model.unbalance <= rattling_bound(model, op):
+        return
+    import numpy as np
+
+    from ..core.rotor import rotor_model
+    rotor = rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
+    system = rotor.build(model, op)
+    rest = rotor.equilibrium(system)
+    fs = float(values['sample_rate_hz'])
+    sub = rotor.substeps(system, rest, 1.0 / fs, TRIAL_SUBSTEPS)
+    n = int(TRIAL_S * fs)
+    out = np.empty((n, rotor.n_state))
+    y = np.array(rest, dtype=float)
+    status, steps = rotor.integrate(y, 1.0 / (fs * sub), n * sub, 0.0, op.speed, 0.0, system,
+                                    out, sub)
+    if status != 0:
+        t = steps / (fs * sub)
+        raise ValueError(
+            f'unbalance_gmm={values["unbalance_gmm"]!r} at speed_rpm={op.speed / RPM:g} and '
+            f'clearance_um={values["clearance_um"]:g}: the loose outer ring is flung into its '
+            f'bore deeper than the contact model reaches (a trial run diverged after {t:.3f} '
+            f's); allowed: a smaller unbalance (up to {rattling_bound(model, op) / GMM:.1f} '
+            'g mm needs no trial), a smaller clearance or a lower speed')
 
 
 def record_topics(text: str) -> tuple:
