@@ -10,6 +10,7 @@ up would fail it: rerun on a quiet machine before blaming the node.
 """
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -144,3 +145,61 @@ def test_decimated_stream_complete_with_a_cpu_hog(ctx, tmp_path, n_hogs):
     expected = (ns.max() - ns.min()) // 1_000_000 + 1
     assert np.unique(ns).size >= 0.99 * expected, (np.unique(ns).size, expected,
                                                    os.getloadavg())
+
+
+STALLED = r"""
+import time, rclpy
+from geometry_msgs.msg import Vector3Stamped
+rclpy.init()
+n = rclpy.create_node('stalled_%d')
+n.create_subscription(Vector3Stamped, '/vibrometer/displacement_decimated', lambda m: None, 10)
+print('ready', flush=True)
+time.sleep(120)                           # never spins: its reader fills up and stalls
+"""
+
+
+def test_killed_stalled_subscribers_do_not_stall_the_node(ctx, tmp_path):
+    """Three subscribers of the 1 kHz stream that never read, SIGKILLed: every /diagnostics
+    interval after the kill reports a real-time factor >= 0.9 (the node's own figure:
+    simulated time published over wall time since the previous report)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    proc = run_node(node_command() + ['--ros-args', '-p', 'real_time_factor:=1.0'], tmp_path)
+    sub = Node('killed_subscribers_check', context=ctx)
+    diags = []
+    sub.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.append(
+        (time.monotonic(), msgs.diagnostic_values(m))), 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sub)
+    stalled = []
+
+    def spin(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    try:
+        spin_until(ex, lambda: proc.poll() is not None or len(diags) >= 2, 40.0,
+                   'two /diagnostics')
+        assert proc.poll() is None, (tmp_path / 'node.err').read_text()
+        stalled = [subprocess.Popen([sys.executable, '-c', STALLED % k],
+                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                    text=True) for k in range(3)]
+        for s in stalled:
+            assert s.stdout.readline().strip() == 'ready'
+        spin(6.0)                                    # discovered, their readers full
+        for s in stalled:
+            s.send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        spin(12.0)
+    finally:
+        for s in stalled:
+            if s.poll() is None:
+                s.kill()
+            s.wait()
+        sub.destroy_node()
+        ex.shutdown(timeout_sec=1.0)
+        if proc.poll() is None:
+            sigint_and_wait(proc, tmp_path)
+    after = [d for t, d in diags if t > t_kill + 1.0]       # intervals wholly after the kill
+    assert len(after) >= 8, len(after)
+    rtf = [float(d['real_time_factor']) for d in after]
+    assert min(rtf) >= 0.9, (rtf, os.getloadavg())
