@@ -12,7 +12,7 @@ Threads, when started with :meth:`Simulation.start` (the node):
                due.
 ``decimated``  the decimated samples, each when due, on a schedule of its own: a stall of
                the publish thread (a block's work, a slow subscriber) never bursts them, and
-               after a stall of its own it catches up in groups of ``DEC_BURST``.
+               after a stall of its own it catches up at ``DEC_CATCHUP`` times the rate.
 ``stiffness``  the retune worker (:mod:`.worker`).
 
 :meth:`Simulation.run` does the same in the caller's thread, as fast as possible (headless).
@@ -44,8 +44,8 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-DEC_BURST = 8                  # samples of one sampled topic sent back to back at most ...
-DEC_PAUSE_S = 0.0005           # ... then a pause (catching up at <= 16 kHz, never a burst)
+DEC_PAUSE_S = 0.001            # the sampled streams go out once per this much wall time ...
+DEC_CATCHUP = 3.0              # ... each at most this many times its rate's share (catch-up)
 DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
 DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
 
@@ -370,11 +370,11 @@ class Simulation:
     def _decimated_loop(self) -> None:
         """The decimated stream on its own schedule: each sample when the sample it needs is
         due (the publish thread's pacing anchor). After a stall (a descheduled process, a
-        loaded machine) it catches up in groups of at most DEC_BURST samples per topic with a
-        pause of DEC_PAUSE_S between them, never in a burst: a default-QoS subscriber (keep
-        last 10)
-        keeps every sample. (One wake-up per group, not per sample: under load every wake-up
-        waits for the CPU and the GIL, ~0.5-1 ms, which per sample would never catch up.)"""
+        loaded machine) it catches up at DEC_CATCHUP times each topic's rate: every DEC_PAUSE_S
+        what is due goes out, at most DEC_CATCHUP x rate x DEC_PAUSE_S per topic (3 of the
+        1 kHz stream, 12 of the 4 kHz one), never in a burst: a default-QoS subscriber (keep
+        last 10) keeps every sample. (One wake-up per millisecond, not per sample: under load
+        every wake-up waits for the CPU and the GIL, which per sample would never catch up.)"""
         q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
         while not self._stop.is_set():
             with cv:
@@ -391,15 +391,19 @@ class Simulation:
                 if wait > 0:
                     time.sleep(min(wait, WAIT_SLICE_S))
                     continue
-                # what is due now, DEC_BURST at most
+                # what is due now (at most cap[key] per topic, below)
                 limit = (anchor[1] + (time.monotonic() - anchor[0]) * rtf) * self.fs
             else:
                 limit = math.inf
+            vals = self.meas.values
+            cap = {key: max(2, math.ceil(DEC_CATCHUP * vals[name] * max(rtf, 1.0) * DEC_PAUSE_S))
+                   for key, name in (('decimated', 'decimated_rate_hz'),
+                                     ('wideband', 'wideband_rate_hz'))}
             with cv:
                 group, per = [], {}
                 while q and q[0][0] <= limit:
                     key = q[0][4]
-                    if per.get(key, 0) >= DEC_BURST:
+                    if rtf > 0 and per.get(key, 0) >= cap[key]:
                         break
                     per[key] = per.get(key, 0) + 1
                     group.append(q.popleft())
