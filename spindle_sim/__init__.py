@@ -9,7 +9,7 @@ rclpy importer.
 ==============================  ========================================================
 module                          responsibility
 ==============================  ========================================================
-``interface``                   the node's topics (name, type, QoS, rate) and frame: one
+``interface``                   the node's topics (name, type, QoS, units, rate) and frame: one
                                 rclpy-free table for node, recorder, replay and tests
 ``core.params``                 frozen SI dataclasses, config loader, input and run checks
 ``core.clearance``              outer-ring clearance fit: thermal clearance, vector contact
@@ -40,6 +40,7 @@ module                          responsibility
 ``ros.messages``                received rclpy messages back to arrays
 ``ros.types``                   rclpy message classes and QoS from the table's words
 ``ros.replay``                  ``spindle_replay``: recordings and measured data replayed
+``ros.ament_index``             the editable install registered in the ament index (no rclpy)
 ``design``                      fit design over clearance x interference x speed (its own
                                 table)
 ``plots``                       matplotlib figures (Agg), ``ax=None``, return the figure

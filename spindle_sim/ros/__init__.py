@@ -3,4 +3,5 @@
 ``node``      the ``spindle_sim`` node (``spindle_node`` executable) and its engine
 ``params``    parameter specs: descriptors, embedded defaults, validation through the core
 ``messages``  building and reading back the published messages
+``ament_index`` registering an editable install in the ament index (imports no rclpy)
 """
