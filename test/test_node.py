@@ -151,7 +151,7 @@ def test_streams_self_describing(ctx):
     for key in ('speed_rpm', 'clearance_um', 'interference_um', 'left_K_r_n_per_um',
                 'right_K_b_n_per_um', 'amplitude_1x_x_um', 'amplitude_2x_y_um',
                 'peak_to_peak_x_um', 'motion', 'real_time_factor', 'overruns',
-                'overruns_last_interval', 'natural_frequencies_hz', 'decimated_samples'):
+                'overruns_last_interval', 'natural_frequency_1_hz', 'decimated_samples'):
         assert key in d, key
     assert 'nan' not in ' '.join(v for v in d.values() if isinstance(v, str)).split()
     # OK at the defaults, unless this (loaded, shared) machine made blocks late: then WARN
@@ -267,7 +267,12 @@ def test_parameters_apply_while_running_and_rejections_name_the_range(ctx):
         r = node.set_parameters([Parameter('publish_rate_hz', value=300.0)])[0]
         assert not r.successful and 'publish_rate_hz' in r.reason and 'whole' in r.reason
         r = node.set_parameters([Parameter('vibrometer.bandwidth_hz', value=60000.0)])[0]
-        assert not r.successful and 'vibrometer.bandwidth_hz=60000.0' in r.reason
+        assert not r.successful and 'vibrometer.bandwidth_hz' in r.reason
+        # the descriptor's maximum is what the validator allows (0.45 sample_rate_hz)
+        (d,) = node.describe_parameters(['vibrometer.bandwidth_hz'])
+        assert d.floating_point_range[0].to_value == 45000.0
+        assert node.set_parameters([Parameter('vibrometer.bandwidth_hz',
+                                              value=45000.0)])[0].successful
         r = node.set_parameters([Parameter('sample_rate_hz', value=50000.0)])[0]
         assert not r.successful and 'read-only' in r.reason
         r = node.set_parameters([Parameter('spectrum_window', value='hamming')])[0]
@@ -346,7 +351,7 @@ def test_warns_near_a_critical_speed(ctx):
                                 100000.0})
     try:
         spin_until(ex, lambda: lis.diags, 20.0, 'diagnostics')
-        first = float(lis.diags[-1]['natural_frequencies_hz'].split(',')[0])
+        first = float(lis.diags[-1]['natural_frequency_1_hz'])
         rpm = round(first * 60.0 / 10.0) * 10.0
         assert node.set_parameters([Parameter('speed_rpm', value=rpm)])[0].successful
         spin_until(ex, lambda: 'critical' in lis.diags[-1]['message'], 20.0,
@@ -637,25 +642,25 @@ def test_engine_messages_are_exact_cdr_rclpy_reads():
 
 
 def test_interface_table_is_what_the_node_offers(ctx):
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     from spindle_sim.interface import TOPICS
-    from spindle_sim.ros.node import qos
+    from spindle_sim.ros.node import offered
     node = SpindleSimNode(context=ctx, start=False)
     try:
         names = {t.key: node.pubs[t.key].topic_name for t in TOPICS}
-        assert names == {'displacement': '/vibrometer/displacement',
-                         'decimated': '/vibrometer/displacement_decimated',
-                         'spectrum': '/vibrometer/spectrum', 'diagnostics': '/diagnostics',
-                         'clock': '/clock'}
-        got = {t.key: qos(t) for t in TOPICS}
-        sd = got['displacement']
-        assert (sd.reliability, sd.depth, sd.durability) == (
-            qos_profile_sensor_data.reliability, qos_profile_sensor_data.depth,
-            qos_profile_sensor_data.durability)
+        assert names == {t.key: t.absolute for t in TOPICS}
+        assert names['displacement'] == '/vibrometer/displacement'
         for t in TOPICS:
+            # REP 2003: the system default profile (reliable, volatile), overridable
+            q = node.pubs[t.key].qos_profile
+            assert q.reliability == ReliabilityPolicy.RELIABLE
+            assert q.durability == DurabilityPolicy.VOLATILE
+            assert offered(q) == t.qos
             info = node.get_publishers_info_by_topic(names[t.key])
             assert info and info[0].topic_type == t.type
+            assert f'qos_overrides.{names[t.key]}.publisher.reliability' in \
+                node._parameters
     finally:
         node.shutdown()
         node.destroy_node()
@@ -698,3 +703,16 @@ def test_the_executable_asks_for_udp_unless_told_otherwise():
     assert env == {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
     env = {'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}
     assert middleware_defaults(env) == {} and env['FASTDDS_BUILTIN_TRANSPORTS'] == 'DEFAULT'
+
+
+def test_use_sim_time_true_is_refused_at_start_up_as_by_param_set(ctx):
+    with pytest.raises(ValueError, match='use_sim_time'):
+        SpindleSimNode(context=ctx, start=False,
+                       parameter_overrides=[Parameter('use_sim_time', value=True)])
+    node = SpindleSimNode(context=ctx, start=False)
+    try:
+        r = node.set_parameters([Parameter('use_sim_time', value=True)])[0]
+        assert not r.successful and 'use_sim_time' in r.reason
+    finally:
+        node.shutdown()
+        node.destroy_node()

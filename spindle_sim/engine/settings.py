@@ -24,6 +24,7 @@ from ..core.vibrometer import VibrometerConfig
 from ..interface import FRAME_ID, RECORDABLE
 
 DOUBLE, INTEGER, BOOL, STRING = 'double', 'integer', 'bool', 'string'
+BANDWIDTH_FRACTION = 0.45      # vibrometer.bandwidth_hz below this fraction of sample_rate_hz
 _VIB = VibrometerConfig()
 
 
@@ -79,6 +80,10 @@ SPECS = (
     Spec('decimated_rate_hz', 1000.0, 'Hz',
          'rate of vibrometer/displacement_decimated (sample_rate_hz / decimated_rate_hz a '
          'whole number); flat to 0.4x this rate, 80 dB anti-aliasing', 10.0, 100000.0,
+         read_only=True, group='startup'),
+    Spec('wideband_rate_hz', 4000.0, 'Hz',
+         'rate of vibrometer/displacement_wideband (sample_rate_hz / wideband_rate_hz a '
+         'whole number); flat to 0.4x this rate (1.6 kHz: 4X at 24000 rpm)', 10.0, 100000.0,
          read_only=True, group='startup'),
     Spec('real_time_factor', 1.0, '1',
          'simulated seconds per wall-clock second; 0 = as fast as possible', 0.0, 100.0,
@@ -203,13 +208,16 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
             check_clearance_domain(m, replace(op, speed=w))
     if touched | (set(changed) & {'unbalance_gmm'}) or speed_now_rpm is None:
         check_unbalance_force(m, op, values, speed_now_rpm)
+        check_rattling(m, op, values)
     fs = values['sample_rate_hz']
     _whole('publish_rate_hz', fs / values['publish_rate_hz'],
            'sample_rate_hz / publish_rate_hz (samples per block)')
     _whole('decimated_rate_hz', fs / values['decimated_rate_hz'],
            'sample_rate_hz / decimated_rate_hz (decimation factor)')
-    check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0, 0.45 * fs,
-                'Hz (0.45 sample_rate_hz)')
+    _whole('wideband_rate_hz', fs / values['wideband_rate_hz'],
+           'sample_rate_hz / wideband_rate_hz (decimation factor)')
+    check_range('vibrometer.bandwidth_hz', values['vibrometer.bandwidth_hz'], 10.0,
+                BANDWIDTH_FRACTION * fs, f'Hz ({BANDWIDTH_FRACTION:g} sample_rate_hz)')
     vibrometer_config(values).validate()
     return op
 
@@ -241,6 +249,82 @@ def check_unbalance_force(model: SpindleModel, op, values: dict, speed_now_rpm=N
             f'force of {force:.0f} N, beyond the {cap:.0f} N a support holds within the bore '
             f'contact model at clearance_um={values["clearance_um"]:g}; allowed unbalance at '
             f'this speed up to {cap / (w * w) / GMM:.0f} g mm (or a lower speed)')
+
+
+def spec_for(name: str, values: dict) -> Spec:
+    """The spec of ``name`` with the range that the read-only ``values`` (set at start-up)
+    make exact: ``vibrometer.bandwidth_hz`` up to BANDWIDTH_FRACTION x sample_rate_hz (so a
+    descriptor never advertises a maximum that the validator refuses)."""
+    spec = SPEC[name]
+    if name == 'vibrometer.bandwidth_hz' and 'sample_rate_hz' in values:
+        spec = replace(spec, high=max(spec.low, BANDWIDTH_FRACTION *
+                                      float(values['sample_rate_hz'])))
+    return spec
+
+
+TRIAL_S = 0.4                  # simulated seconds of the trial run of a rattling check
+TRIAL_SUBSTEPS = 16
+
+
+def rattling_bound(model: SpindleModel, op) -> float:
+    """The largest unbalance (kg m) whose rotating force F = U w^2, doing its work over the
+    whole gap of a support (F x 2 C_eff), the bore contact stores within the contact table's
+    reach: above it an outer ring flung across its clearance could press deeper than the model
+    holds. A sufficient bound (conservative: the ring is not flung at every turn); inf at
+    standstill or with no gap."""
+    import math
+
+    import numpy as np
+
+    from ..core.clearance import TABLE_REACH, contact_law, effective_clearance, support_force
+    w = op.speed
+    if w <= 0.0:
+        return math.inf
+    k, n, gc, hc, nb, series = contact_law(model)
+    bound = math.inf
+    for side in ('left', 'right'):
+        c = effective_clearance(model, side, op.clearance, w)
+        if c <= 0.0:
+            continue
+        c_s = c * nb if series else c
+        d = np.linspace(0.0, TABLE_REACH, 65)
+        f = np.array([abs(support_force(c_s + x, 0.0, c, k, n, gc, hc, nb, series)[0])
+                      for x in d])
+        energy = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(d)))
+        bound = min(bound, energy / (2.0 * c) / (w * w))
+    return bound
+
+
+def check_rattling(model: SpindleModel, op, values: dict) -> None:
+    """Refuse an operating point whose unbalance could fling a loose outer ring deeper into
+    its bore than the contact model reaches (the run would diverge): above the sufficient
+    :func:`rattling_bound` a trial run decides, TRIAL_S of simulated time from the static
+    equilibrium with the rotor model and sample rate of ``values``; if it diverges the point
+    is refused, naming speed, clearance and unbalance. (A run accepted so can still diverge
+    later, far from its start: it is then reset and reported, as always.)"""
+    if model.unbalance <= rattling_bound(model, op):
+        return
+    import numpy as np
+
+    from ..core.rotor import rotor_model
+    rotor = rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
+    system = rotor.build(model, op)
+    rest = rotor.equilibrium(system)
+    fs = float(values['sample_rate_hz'])
+    sub = rotor.substeps(system, rest, 1.0 / fs, TRIAL_SUBSTEPS)
+    n = int(TRIAL_S * fs)
+    out = np.empty((n, rotor.n_state))
+    y = np.array(rest, dtype=float)
+    status, steps = rotor.integrate(y, 1.0 / (fs * sub), n * sub, 0.0, op.speed, 0.0, system,
+                                    out, sub)
+    if status != 0:
+        t = steps / (fs * sub)
+        raise ValueError(
+            f'unbalance_gmm={values["unbalance_gmm"]!r} at speed_rpm={op.speed / RPM:g} and '
+            f'clearance_um={values["clearance_um"]:g}: the loose outer ring is flung into its '
+            f'bore deeper than the contact model reaches (a trial run diverged after {t:.3f} '
+            f's); allowed: a smaller unbalance (up to {rattling_bound(model, op) / GMM:.1f} '
+            'g mm needs no trial), a smaller clearance or a lower speed')
 
 
 def record_topics(text: str) -> tuple:
@@ -286,5 +370,6 @@ IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
                     for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
                               'clipping')}
 
-__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'record_topics', 'RECORDABLE',
+__all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'spec_for', 'BANDWIDTH_FRACTION',
+           'record_topics', 'RECORDABLE',
            'model_for', 'vibrometer_config', 'IDEAL_VIBROMETER']

@@ -8,9 +8,11 @@ Threads, when started with :meth:`Simulation.start` (the node):
 ``integrate``  RK4 chunks (compiled, GIL released), ramps, changes and retunes at block
                boundaries (:class:`.integrator.Integrator`).
 ``publish``    the vibrometer model and decimation (:class:`.measurement.Measurement`), pacing
-               to the wall clock, messages to the sink: the decimated samples every 2 ms
-               (``PACE_SLOT_S``: evenly paced, each at most a slot after it is due, not ten
-               at once per block), each block when its last sample is due.
+               to the wall clock, messages to the sink: each block when its last sample is
+               due.
+``decimated``  the decimated samples, each when due, on a schedule of its own: a stall of
+               the publish thread (a block's work, a slow subscriber) never bursts them, and
+               after a stall of its own it catches up at ``DEC_CATCHUP`` times the rate.
 ``stiffness``  the retune worker (:mod:`.worker`).
 
 :meth:`Simulation.run` does the same in the caller's thread, as fast as possible (headless).
@@ -20,6 +22,7 @@ same settings and seed give the same samples bit for bit.
 
 from __future__ import annotations
 
+import collections
 import math
 import queue
 import sys
@@ -29,6 +32,7 @@ import time
 import numpy as np
 
 from ..core.rotor import DEFAULT_ROTOR, rotor_model
+from ..interface import STATE_JOINTS
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
@@ -40,7 +44,10 @@ CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chu
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
-PACE_SLOT_S = 0.002            # decimated samples go out in slots of this much simulated time
+DEC_PAUSE_S = 0.001            # the sampled streams go out once per this much wall time ...
+DEC_CATCHUP = 3.0              # ... each at most this many times its rate's share (catch-up)
+DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
+DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
 
 
 class Simulation:
@@ -66,10 +73,13 @@ class Simulation:
         frame = values['frame_id']
         self.cloud = M.CloudPacker(frame, self.fs)
         self.v3 = Vector3StampedPacker(frame).pack
+        self._polygon = {k: M.PolygonPacker(frame) for k in ('spectrum_x', 'spectrum_y')}
         self.reporter = DiagnosticsReporter()
         self._stop = threading.Event()
         self._rtf_changed = threading.Event()
         self._chunks = queue.Queue(maxsize=QUEUE_CHUNKS)
+        self._dec_queue = collections.deque()    # (ready index, index, x, y) to send, paced
+        self._dec_cv = threading.Condition()
         self._lock = threading.Lock()
         self._threads = []
         self._rtf = float(values['real_time_factor'])
@@ -79,7 +89,8 @@ class Simulation:
         self.sink_error = None                  # what stopped the sink, if anything
         self._paced = 0                         # the last sample index paced for
         self.stats = dict(blocks=0, samples=0, overruns=0, resyncs=0, published_index=0,
-                          clipped=0, max_lateness=0.0, spectra=0, decimated=0)
+                          clipped=0, max_lateness=0.0, spectra=0, decimated=0,
+                          decimated_dropped=0)
         self._warm_up()
 
     # -- thread-safe API -------------------------------------------------------------------
@@ -89,7 +100,8 @@ class Simulation:
         sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
         self.integ.worker.start()
         for name, target in (('integrate', self._integrate_loop),
-                             ('publish', self._publish_loop)):
+                             ('publish', self._publish_loop),
+                             ('decimated', self._decimated_loop)):
             t = threading.Thread(target=self._guard(target), name=f'spindle_sim.{name}',
                                  daemon=True)
             t.start()
@@ -243,55 +255,72 @@ class Simulation:
             self._steady = blk.steady
 
     def _emit(self, blk, paced: bool) -> bool:
-        """Messages of a measured chunk, block by block; False when stopping."""
+        """Messages of a measured chunk, block by block; False when stopping. Paced, the
+        decimated samples go to the decimated thread (:meth:`_decimated_loop`), which sends
+        each when due on a schedule of its own; else they are written here, in order."""
         n = blk.states.shape[0]
         size = blk.block
-        meas, dec_k, dec, ready = blk.meas, blk.dec_k, blk.dec, blk.ready
+        meas = blk.meas
         write, ns = self.sink.write, self.clock.ns
+        # both sampled streams, in the order their samples are complete
+        ready = np.concatenate([blk.ready, blk.wide_ready])
+        order = np.argsort(ready, kind='stable')
+        ready = ready[order].tolist()
+        idx = np.concatenate([blk.dec_k, blk.wide_k])[order].tolist()
+        xs = np.concatenate([blk.dec[0], blk.wide[0]])[order].tolist()
+        ys = np.concatenate([blk.dec[1], blk.wide[1]])[order].tolist()
+        keys = [('decimated', 'wideband')[i >= blk.dec_k.size] for i in order.tolist()]
+        total = len(ready)
         d = 0
-        slot = max(1, int(round(self.fs * PACE_SLOT_S)))
+        if paced and total:
+            with self._dec_cv:
+                # as fast as possible nothing is late: wait for the decimated thread; paced,
+                # a decimated stream stalled for DEC_QUEUE_S loses its oldest (counted)
+                while (self._rtf <= 0 and len(self._dec_queue) > DEC_QUEUE_MIN
+                       and not self._stop.is_set()):
+                    self._dec_cv.wait(0.05)
+                rate = (self.meas.values['decimated_rate_hz'] +
+                        self.meas.values['wideband_rate_hz'])
+                most = max(DEC_QUEUE_MIN, int(DEC_QUEUE_S * rate))
+                while len(self._dec_queue) > most:
+                    self._dec_queue.popleft()
+                    self.stats['decimated_dropped'] += 1
+                self._dec_queue.extend(zip(ready, idx, xs, ys, keys))
+                self._dec_cv.notify()
+            d = total
         for j0 in range(0, n, size):
             first = blk.first + j0
             last = first + min(size, n - j0) - 1
             try:
-                lateness = None
-                # the decimated samples whose completing sample falls in one pacing slot, when
-                # the slot's last of them is due; the block's own slot waits for the block
-                while d < dec_k.size and ready[d] <= last:
-                    end = min(last, (int(ready[d]) - 1) // slot * slot + slot)
-                    e = d
-                    while e < dec_k.size and ready[e] <= end:
-                        e += 1
-                    if paced:
-                        if end == last:
-                            lateness = self._pace(last, first, count=True)
-                        elif self._pace(int(ready[e - 1]), first, count=False) is None:
-                            return False
-                        if end == last and lateness is None:
-                            return False
-                    for k in range(d, e):
-                        t = ns(int(dec_k[k]))
-                        write('decimated', self.v3(t, float(dec[0, k]), float(dec[1, k])), t)
-                    d = e
-                if lateness is None:
-                    lateness = self._pace(last, first, count=True) if paced else 0.0
+                # unpaced: the decimated samples completed within this block, each logged at
+                # the time its last input sample exists (the log times stay in order)
+                while d < total and ready[d] <= last:
+                    t = ns(idx[d])
+                    write(keys[d], self.v3(t, xs[d], ys[d]), ns(ready[d]))
+                    d += 1
+                lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
                     return False
                 stamp, t_last = ns(first), ns(last)
                 write('displacement', self.cloud.pack(stamp, meas[:, j0:j0 + size]), t_last)
                 write('clock', M.clock(t_last), t_last)
+                write('state', self._state(blk, last - blk.first, t_last), t_last)
                 if last >= self._next_spectrum and last >= self.meas.values['spectrum_size']:
                     spec = self.meas.spectrum(last)
                     if spec is not None:
                         write('spectrum', M.spectrum(*spec), t_last)
+                        amp, df = spec
+                        f = np.arange(amp.shape[1]) * df
+                        for key, row in (('spectrum_x', 0), ('spectrum_y', 1)):
+                            write(key, self._polygon[key].pack(t_last, f, amp[row] * 1e-6),
+                                  t_last)
                         with self._lock:
                             self.stats['spectra'] += 1
+                    self._harmonics(blk, last, t_last)
                     self._next_spectrum = last + max(1, int(round(
                         self.fs / self.meas.values['spectrum_rate_hz'])))
             except Exception as exc:
-                if self._stop.is_set() or not self.sink.ok():
-                    self.sink_error = exc
-                    self._stop.set()
+                if self._sink_failed(exc):
                     return False
                 raise
             with self._lock:
@@ -301,9 +330,96 @@ class Simulation:
                 st['published_index'] = last
                 st['clipped'] = self.meas.clipped
                 st['max_lateness'] = max(st['max_lateness'], lateness)
-        with self._lock:
-            self.stats['decimated'] += int(dec_k.size)
+        if not paced:
+            with self._lock:
+                self.stats['decimated'] += int(blk.dec_k.size)
         return True
+
+    def _state(self, blk, j: int, t_ns: int) -> bytes:
+        """spindle/state at row ``j`` of ``blk``: the shaft angle and speed there (the speed
+        linear over the chunk: a ramp's), the target speed, the fits as simulated."""
+        n = blk.states.shape[0]
+        omega = blk.omega0 + (blk.omega1 - blk.omega0) * (j + 1) / n
+        applied = self.integ.applied
+        pos = [float(blk.angles[j]) % (2 * math.pi), 0.0, applied['clearance_um'] * 1e-6,
+               applied['interference_um'] * 1e-6, float(self.integ.model.unbalance)]
+        vel = [omega, self.integ.omega_target, 0.0, 0.0, 0.0]
+        return M.joint_state(t_ns, '', STATE_JOINTS, pos, vel)
+
+    def _harmonics(self, blk, last: int, t_ns: int) -> None:
+        """1X / 2X amplitudes and phases (vibrometer/harmonics/...), while not ramping."""
+        if not blk.steady:
+            return
+        h = self.meas.harmonics(last, blk.omega1 * 30 / math.pi)
+        if h is None:
+            return
+        for o in (1, 2):
+            amp, phase = h[o]
+            self.sink.write(f'amplitude_{o}x', self.v3(t_ns, float(amp[0]), float(amp[1])), t_ns)
+            self.sink.write(f'phase_{o}x', self.v3(t_ns, float(phase[0]), float(phase[1])),
+                            t_ns)
+
+    def _sink_failed(self, exc) -> bool:
+        """True (and the engine stopping) when ``exc`` came from a sink that is gone."""
+        if self._stop.is_set() or not self.sink.ok():
+            self.sink_error = exc
+            self._stop.set()
+            return True
+        return False
+
+    def _decimated_loop(self) -> None:
+        """The decimated stream on its own schedule: each sample when the sample it needs is
+        due (the publish thread's pacing anchor). After a stall (a descheduled process, a
+        loaded machine) it catches up at DEC_CATCHUP times each topic's rate: every DEC_PAUSE_S
+        what is due goes out, at most DEC_CATCHUP x rate x DEC_PAUSE_S per topic (3 of the
+        1 kHz stream, 12 of the 4 kHz one), never in a burst: a default-QoS subscriber (keep
+        last 10) keeps every sample. (One wake-up per millisecond, not per sample: under load
+        every wake-up waits for the CPU and the GIL, which per sample would never catch up.)"""
+        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
+        while not self._stop.is_set():
+            with cv:
+                if not q:
+                    cv.wait(0.1)
+                    continue
+                head = q[0][0]
+            rtf, anchor = self._rtf, self._anchor
+            if rtf > 0:
+                if anchor is None:              # the publish thread has not paced yet
+                    time.sleep(0.001)
+                    continue
+                wait = anchor[0] + (head / self.fs - anchor[1]) / rtf - time.monotonic()
+                if wait > 0:
+                    time.sleep(min(wait, WAIT_SLICE_S))
+                    continue
+                # what is due now (at most cap[key] per topic, below)
+                limit = (anchor[1] + (time.monotonic() - anchor[0]) * rtf) * self.fs
+            else:
+                limit = math.inf
+            vals = self.meas.values
+            cap = {key: max(2, math.ceil(DEC_CATCHUP * vals[name] * max(rtf, 1.0) * DEC_PAUSE_S))
+                   for key, name in (('decimated', 'decimated_rate_hz'),
+                                     ('wideband', 'wideband_rate_hz'))}
+            with cv:
+                group, per = [], {}
+                while q and q[0][0] <= limit:
+                    key = q[0][4]
+                    if rtf > 0 and per.get(key, 0) >= cap[key]:
+                        break
+                    per[key] = per.get(key, 0) + 1
+                    group.append(q.popleft())
+                cv.notify()
+            try:
+                for ready, k, x, y, key in group:
+                    t = ns(k)
+                    self.sink.write(key, self.v3(t, x, y), ns(ready))
+            except Exception as exc:
+                if self._sink_failed(exc):
+                    return
+                raise
+            with self._lock:
+                self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
+            if rtf > 0:
+                time.sleep(DEC_PAUSE_S)
 
     def _pace(self, index: int, first: int, count: bool) -> float | None:
         """Wait until sample ``index`` is due; its lateness (s), or None when stopping.

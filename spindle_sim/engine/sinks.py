@@ -13,6 +13,7 @@ CDR, ``log_ns`` its simulated publish time. The ROS node's sink publishes the by
 
 from __future__ import annotations
 
+import heapq
 import os
 import queue
 import threading
@@ -23,6 +24,7 @@ from ..interface import TOPIC, TOPICS
 from ..io.mcap_writer import BagWriter, QosProfile
 
 QUEUE_MAX = 4096            # messages waiting for the writer at most (~1-4 s of data)
+REORDER_NS = 2_000_000_000  # log time the background writer holds to write in order (sim ns)
 
 
 def resolve_path(path: str) -> str:
@@ -43,10 +45,12 @@ def resolve_path(path: str) -> str:
 
 class McapSink:
     """The topics ``keys`` (default: all) written to ``path``; names as given in ``names``
-    ({key: resolved ROS name}), else the table's absolute names."""
+    ({key: resolved ROS name}), else the table's absolute names; offered QoS as given in
+    ``qos`` ({key: :class:`~spindle_sim.interface.Qos`}, what the publishers really offer after
+    QoS overrides), else the table's."""
 
     def __init__(self, path: str, keys=None, compression: str = 'none', names=None,
-                 overwrite: bool = True):
+                 overwrite: bool = True, qos=None):
         keys = tuple(keys) if keys else tuple(t.key for t in TOPICS)
         self.names = {k: (names or {}).get(k, TOPIC[k].absolute) for k in keys}
         self.path = str(path)
@@ -54,7 +58,7 @@ class McapSink:
         self._bag = BagWriter(self.path, compression=compression, overwrite=overwrite)
         try:
             for k in keys:
-                q = TOPIC[k].qos
+                q = (qos or {}).get(k) or TOPIC[k].qos
                 self._bag.add_topic(self.names[k], TOPIC[k].type, QosProfile(
                     depth=q.depth, reliability=q.reliability, durability=q.durability))
         except BaseException:
@@ -127,18 +131,28 @@ class BackgroundSink:
         return not self.error and self._thread.is_alive()
 
     def _run(self) -> None:
+        # The node's threads (blocks, decimated samples, the diagnostics timer) write at nearly
+        # but not exactly log-time order (the decimated thread can lag the blocks by a few
+        # hundred ms of simulated time): a heap holds REORDER_NS of log time, so the file's
+        # messages are in log-time order (what a reader without the indexes sees).
+        heap, seq, newest = [], 0, -1
         try:
             while True:
                 item = self._queue.get()
-                if item is None:
-                    break
+                if item is not None:
+                    heapq.heappush(heap, (item[2], seq, item))
+                    seq += 1
+                    newest = max(newest, item[2])
                 try:
-                    self.inner.write(*item)
-                    self.written += 1
+                    while heap and (item is None or heap[0][0] <= newest - REORDER_NS):
+                        self.inner.write(*heapq.heappop(heap)[2])
+                        self.written += 1
                 except Exception as exc:              # noqa: BLE001 - report, keep simulating
                     self.error = f'recording to {self.path} stopped: {exc}'
                     if self.log:
                         self.log.error(self.error)
+                    break
+                if item is None:
                     break
         finally:
             try:                                      # empty the queue: nothing blocks on it
