@@ -31,6 +31,7 @@
     record_topics: ''                     # comma-separated, empty = every published topic
     record_compression: none              # none | zstd | lz4
     rotor_model: flexible                 # flexible | lumped (read-only)
+    integrator: auto                      # auto | exponential | rk4 (read-only)
     probe_station: ''                     # '' = the model's default station (read-only)
     model_config: ''                      # spindle model YAML; '' = the packaged one (read-only)
     frame_id: spindle_shaft_end           # (read-only)

@@ -19,7 +19,12 @@ method                     what it gives
 ``natural_frequencies``    damped natural frequencies (Hz) linearised about a state
 ``check_step`` /           refuse an RK4 step the linearised system cannot take / the number
 ``substeps``               of RK4 steps per sample that it can
-``integrate``              compiled fixed-step block integrator (releases the GIL)
+``integrate``              compiled fixed-step block integrator (releases the GIL); a
+                           multistep one continues from a ``history`` (:meth:`new_history`)
+``integrators`` /          the integrators a model has (first = its default) / the one this
+``integrator``             instance runs (``rotor_model(..., integrator=)``)
+``prepare``                the system made ready to integrate about its rest state (the
+                           flexible rotor's modal transform: the retune worker calls it)
 ``simulate``               a checked run from a start state as a Trajectory (built on it)
 ``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
 ``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
@@ -39,6 +44,7 @@ import numpy as np
 from . import DEFAULT_ROTOR  # noqa: F401  (re-exported)
 
 STATUS_OK = 0
+INTEGRATORS = ('auto', 'exponential', 'rk4')    # 'auto': the model's default (its first)
 
 
 class RotorModel(abc.ABC):
@@ -47,6 +53,27 @@ class RotorModel(abc.ABC):
     name: str = ''
     dof_names: tuple = ()
     stations: tuple = ()
+    integrators: tuple = ('rk4',)
+    integrator: str = 'rk4'
+
+    def use_integrator(self, name: str = 'auto') -> 'RotorModel':
+        """Run with the integrator ``name`` ('auto': the model's default); ValueError naming
+        the allowed ones. Returns self."""
+        if name == 'auto':
+            name = self.integrators[0]
+        if name not in self.integrators:
+            raise ValueError(f'integrator={name!r}: allowed auto, {", ".join(self.integrators)} '
+                             f'for the {self.name} rotor model')
+        self.integrator = name
+        return self
+
+    def new_history(self):
+        """A multistep history for :meth:`integrate` (None: the integrator needs none)."""
+        return None
+
+    def prepare(self, system, rest):
+        """``system`` made ready to integrate about ``rest`` (default: as it is)."""
+        return system
 
     @property
     def n_dof(self) -> int:
@@ -95,9 +122,11 @@ class RotorModel(abc.ABC):
         """Fewest RK4 steps per sample (<= ``most``) that the linearised system allows."""
 
     @abc.abstractmethod
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
-        """Advance ``y`` in place by ``nsteps`` RK4 steps; every ``stride``-th state into
-        ``out``. Returns (status, steps done); status 0 is ok."""
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
+                  history=None):
+        """Advance ``y`` in place by ``nsteps`` steps; every ``stride``-th state into ``out``.
+        ``history`` (of :meth:`new_history`) lets a multistep integrator continue the previous
+        call of a run. Returns (status, steps done); status 0 is ok."""
 
     @abc.abstractmethod
     def good_rows(self, steps: int, stride: int) -> int:
@@ -207,15 +236,19 @@ def register(cls):
     return cls
 
 
-def rotor_model(name: str = 'lumped', model=None) -> RotorModel:
+def rotor_model(name: str = 'lumped', model=None, integrator: str = 'auto') -> RotorModel:
     """The rotor model called ``name`` for the SpindleModel ``model`` (default: the configured
-    one; only the flexible rotor's size depends on it), ValueError naming the allowed ones."""
+    one; only the flexible rotor's size depends on it) running ``integrator`` ('auto': the
+    model's default), ValueError naming the allowed ones."""
     if name not in _MODULES:
         raise ValueError(f'rotor_model={name!r}: allowed {", ".join(rotor_models())}')
+    if integrator not in INTEGRATORS:
+        raise ValueError(f'integrator={integrator!r}: allowed {", ".join(INTEGRATORS)}')
     if name not in _MODELS:
         import importlib
         importlib.import_module(_MODULES[name])
-    return _MODELS[name]() if model is None else _MODELS[name](model=model)
+    rotor = _MODELS[name]() if model is None else _MODELS[name](model=model)
+    return rotor.use_integrator(integrator)
 
 
 def rotor_models() -> tuple:
@@ -223,4 +256,5 @@ def rotor_models() -> tuple:
     return tuple(sorted(_MODULES))
 
 
-__all__ = ['DEFAULT_ROTOR', 'RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK']
+__all__ = ['DEFAULT_ROTOR', 'RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK',
+           'INTEGRATORS']

@@ -150,7 +150,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     every state written to ``data`` (.csv / .npy / .npz) as it comes; about ``plot_points``
     evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2))."""
     from ..io.columns import ColumnWriter
-    rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
+    rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model,
+                                 values.get('integrator', 'auto'))
     total = samples_for(values, duration_s)
     fs = values['sample_rate_hz']
     skip = int(round(transient_s * fs))

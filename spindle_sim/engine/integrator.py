@@ -12,6 +12,10 @@ Every change takes effect at a block boundary:
   would put them 26 um into it);
 * the unbalance acts at once (a force, no geometry).
 
+A multistep integrator (the flexible rotor's exponential Adams) keeps its history in
+``self.history`` from one segment to the next; it starts again by itself wherever the system, the
+state or the speed do not continue the previous segment (a retune, a reset, a perturbation).
+
 Retunes are built by a worker thread when paced (``sync=False``: the loop never waits) and in
 line when running as fast as possible (``sync=True``: deterministic, what the headless paths and
 ``real_time_factor`` 0 use). A run that diverges anyway is reported, reset to the static
@@ -74,6 +78,7 @@ class Integrator:
         self.applied = {k: v[k] for k in RAMPED}     # what the current system was built with
         self.omega = self.omega_target = v['speed_rpm'] * RPM
         self.accel = v['spindle_acceleration_rpm_s'] * RPM
+        self.history = rotor.new_history()      # the multistep integrator's, None for RK4
         first = self.worker.build(BuildRequest(dict(v), self.omega, True, None))
         if first.error:
             raise ValueError(first.error)
@@ -283,7 +288,7 @@ class Integrator:
         rotor = self.rotor
         # (the kernels take the shaft's angle: the model puts the unbalance phu ahead of it)
         status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega,
-                                        alpha, self.system, out, sub)
+                                        alpha, self.system, out, sub, self.history)
         if status == 0:
             return None
         good = rotor.good_rows(steps, sub)
@@ -299,7 +304,8 @@ class Integrator:
             t0 = good / self.fs
             ph = self.phase + self.omega * t0 + 0.5 * alpha * t0 * t0
             status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
-                                        self.omega + alpha * t0, alpha, self.system, rest, sub)
+                                        self.omega + alpha * t0, alpha, self.system, rest, sub,
+                                        self.history)
             if status != 0:
                 self.y[:] = self.rest
                 rest[:] = self.y

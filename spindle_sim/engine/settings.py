@@ -109,6 +109,11 @@ SPECS = (
          "rotor model: 'flexible' (FE shaft with tilt, bearings at their stations, probe at "
          "the shaft end) or 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre)",
          choices=('lumped', 'flexible'), read_only=True, group='startup'),
+    Spec('integrator', 'auto', '',
+         "integrator: 'auto' (the rotor model's default: flexible 'exponential', lumped "
+         "'rk4'), 'exponential' (exponential Adams, 4th order, in modal coordinates; flexible "
+         "only) or 'rk4' (classical RK4, the reference)",
+         choices=('auto', 'exponential', 'rk4'), read_only=True, group='startup'),
     Spec('model_config', '', '',
          'spindle model YAML (as --config of the command line, e.g. the calibrated_model.yaml '
          'that spindle-sim calibrate writes); empty = the packaged config/spindle_model.yaml',
@@ -189,9 +194,10 @@ def validate(values: dict, changed, model: SpindleModel, speed_now_rpm: float | 
     if 'record_path' in changed and '\0' in str(values['record_path']):
         raise ValueError('record_path: a path cannot hold a NUL byte (\\0); allowed: a file or '
                          "folder name, or '' for no recording")
-    if {'rotor_model', 'probe_station'} & set(changed):
+    if {'rotor_model', 'probe_station', 'integrator'} & set(changed):
         from ..core.rotor import rotor_model
-        rotor_model(values['rotor_model']).station(values['probe_station'] or None)
+        rotor_model(values['rotor_model'], integrator=values.get('integrator', 'auto')).station(
+            values['probe_station'] or None)
     # the core's validators, as the CLI calls them
     op = validate_inputs(values['speed_rpm'], values['clearance_um'], values['interference_um'])
     m = model_for(model, values)

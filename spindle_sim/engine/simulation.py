@@ -55,7 +55,8 @@ class Simulation:
     def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
         self.sink = sink
         self.log = log
-        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
+        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model,
+                                 values.get('integrator', 'auto'))
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
         self.integ = Integrator(values, model, self.rotor, log,

@@ -132,6 +132,9 @@ class StiffnessWorker(threading.Thread):
             system = self.rotor.build(model, op, inner)
             rest = (self.rotor.equilibrium(system) if req.full or req.rest is None
                     else req.rest)
+            # the integrator's own preparation about the rest (the flexible rotor's modal
+            # transform at this speed and fit), off the real-time path
+            system = self.rotor.prepare(system, rest)
             nat = self.rotor.natural_frequencies(system, rest)
             sub = self.rotor.substeps(system, rest, self.sample_period, MAX_SUBSTEPS)
             return Built(req, system, rest, nat, sub, self.rotor.supports(system),

@@ -6,10 +6,12 @@ The reduced equations of :mod:`.kernels` (state y = (z, z'), 2n of them) are spl
 
 with L the linear part at the system's operating point: the reduced shaft and rings, the
 gyroscopic term at the system's speed w_s, the inner-ring springs and dampers, and Kc the
-tangent stiffness -dF_bore/dz of the bore contacts at the static rest (:func:`.model.contact_tangent`).
+tangent stiffness -dF_bore/dz of the bore contacts at the static rest
+(:func:`.model.contact_tangent`).
 The rest, in N, is what is not linear in the state:
 
-    N = [0; Minv (f_g + U u(t) + B_ring (F_bore(z_ring) + Kc z_ring))] - (w(t) - w_s) [0; Minv G z']
+    N = [0; Minv (f_g + U u(t) + B_ring (F_bore(z_ring) + Kc z_ring))]
+        - (w(t) - w_s) [0; Minv G z']
 
 u(t) = f (w^2 e_phi + alpha e_phi') the unbalance, F_bore the tabulated bore contact law (one
 evaluation per step), and the last term the gyroscopic change when the actual speed w(t) is not
@@ -73,7 +75,7 @@ REAL_TOL = 1e-12
 COND_LIMIT = 1e10
 # Adams-Bashforth-like explicit part: its stability interval on the negative real axis is
 # 0.3 / h for AB4; the contact's residual stiffness must stay inside it with this margin
-EXPLICIT_MARGIN = 0.5
+EXPLICIT_MARGIN = 1.0
 AB4_INTERVAL = 0.3
 
 
@@ -191,7 +193,7 @@ def modal_form(system, rest: np.ndarray) -> ModalForm:
     real = np.abs(lam.imag) <= REAL_TOL * scale
     upper = lam.imag > REAL_TOL * scale
     if 2 * int(upper.sum()) + int(real.sum()) != 2 * n:
-        raise ValueError('the linearised flexible rotor\'s eigenvalues do not pair up')
+        raise ValueError("the linearised flexible rotor's eigenvalues do not pair up")
     keep = np.flatnonzero(real | upper)
     weight = np.where(real[keep], 1.0, 2.0)
     Vk = V[:, keep]
@@ -590,7 +592,7 @@ def step_allowed(modal: ModalForm, dt: float) -> bool:
     tangent stiffness at rest through a ring mass, the most its departure from the tangent can
     reach with the ring leaving the contact or pressing twice as hard) inside the 4-step
     Adams-Bashforth interval with :data:`EXPLICIT_MARGIN`."""
-    return modal.residual_rate * dt <= EXPLICIT_MARGIN * AB4_INTERVAL * 2 * math.pi
+    return modal.residual_rate * dt <= EXPLICIT_MARGIN * AB4_INTERVAL
 
 
 def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out, stride,

@@ -32,7 +32,9 @@ directly (every station is a coordinate, exact at every operating point).
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -44,6 +46,7 @@ from ..clearance import TABLE_REACH, contact_law, support_force, support_table, 
 from ..dynamics import DIVERGENCE_LIMIT, STATUS_NAN, STEP_SAFETY
 from ..rotor import RotorModel, register
 from ..stiffness import SIDES, support_stiffness
+from . import exponential as expo
 from . import fe
 from . import kernels as kr
 from .geometry import Geometry, build_fe, load_geometry
@@ -104,6 +107,9 @@ class FlexSystem:
     cutoff_hz: float = 0.0
     n_modes: int = 0              # shaft modes kept (below the cutoff)
     n_corrections: int = 0        # static-correction vectors
+    # the exponential integrator's modal form (:func:`.exponential.modal_form`) about the rest
+    # state, made by FlexibleRotor.prepare; None: not made yet; a str: refused (why), RK4 runs
+    modal: object = None
 
     @property
     def n(self) -> int:
@@ -377,8 +383,14 @@ class FlexibleRotor(RotorModel):
     the configured one)."""
 
     name = 'flexible'
+    integrators = ('exponential', 'rk4')
+    integrator = 'exponential'
 
-    def __init__(self, geometry: Geometry | None = None, model=None):
+    def __init__(self, geometry: Geometry | None = None, model=None,
+                 integrator: str = 'exponential'):
+        self.use_integrator(integrator)
+        self._modal = collections.OrderedDict()      # id(system) -> (system, modal form)
+        self._modal_lock = threading.Lock()
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
         n = _nominal_size(self.geometry, model)
@@ -453,13 +465,58 @@ class FlexibleRotor(RotorModel):
         return most
 
     # -- running -------------------------------------------------------------------------------
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+    def prepare(self, system, rest) -> FlexSystem:
+        """``system`` with its modal form about ``rest`` when the exponential integrator runs
+        (a form that cannot be made is kept as the reason: that system runs RK4)."""
+        if self.integrator != 'exponential' or system.modal is not None:
+            return system
+        try:
+            modal = expo.modal_form(system, rest)
+        except (ValueError, np.linalg.LinAlgError) as e:
+            modal = f'exponential integrator refused: {e}'
+        return replace(system, modal=modal)
+
+    def modal(self, system):
+        """The modal form the exponential integrator uses for ``system`` (made about its static
+        equilibrium if :meth:`prepare` did not), or None where it is refused (RK4 runs)."""
+        m = system.modal
+        if m is None:
+            with self._modal_lock:
+                hit = self._modal.get(id(system))
+            if hit is not None and hit[0] is system:
+                m = hit[1]
+            else:
+                m = self.prepare(system, self.equilibrium(_with_tables(system))).modal
+                with self._modal_lock:
+                    self._modal[id(system)] = (system, m)
+                    while len(self._modal) > 16:
+                        self._modal.popitem(last=False)
+        return m if isinstance(m, expo.ModalForm) else None
+
+    def runs_exponential(self, system, dt: float) -> bool:
+        """Whether a step ``dt`` on ``system`` runs the exponential integrator (else RK4)."""
+        if self.integrator != 'exponential':
+            return False
+        m = self.modal(system)
+        return m is not None and expo.step_allowed(m, dt)
+
+    def new_history(self):
+        return expo.History() if self.integrator == 'exponential' else None
+
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
+                  history=None):
+        if self.runs_exponential(system, dt):
+            return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system, self.modal(system),
+                                out, stride, history)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
     def integrator_cached(self) -> bool | None:
         from ..rotor import kernel_cached
-        return kernel_cached(kr.rk4_block)
+        kernels = (kr.rk4_block,) + ((expo.exp_block,) if self.integrator == 'exponential'
+                                     else ())
+        found = [kernel_cached(k) for k in kernels]
+        return None if None in found else all(found)
 
     def good_rows(self, steps: int, stride: int) -> int:
         return ((steps - 1) // kr.CHECK) * kr.CHECK // stride
@@ -485,8 +542,12 @@ class FlexibleRotor(RotorModel):
         def one(i):
             s = _with_tables(systems[i])
             y = np.array(starts[i], dtype=float)
-            st, done = kr.poincare_run(y, dt, s.speed, 0.0, n_rev, n_skip, *s.kernel_args,
+            if self.runs_exponential(s, dt):
+                st, done = expo.poincare(y, dt, s.speed, 0.0, n_rev, n_skip, s, self.modal(s),
                                        sections[i], extrema[i])
+            else:
+                st, done = kr.poincare_run(y, dt, s.speed, 0.0, n_rev, n_skip, *s.kernel_args,
+                                           sections[i], extrema[i])
             status[i], steps[i] = st, done
             if st != 0:
                 sections[i][:] = np.nan
