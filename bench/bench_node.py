@@ -60,6 +60,22 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
+def thread_seconds(pid: int) -> dict:
+    """{thread name: utime + stime, s} of every thread of a process (threads of the same name
+    summed), from /proc/<pid>/task/*/stat."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{tid}/stat') as f:
+                text = f.read()
+        except OSError:                     # the thread ended meanwhile
+            continue
+        name = text[text.index('(') + 1:text.rindex(')')]
+        fields = text.rsplit(')', 1)[1].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLK_TCK
+    return out
+
+
 class Probe:
     """Subscriber side: blocks with their arrival time, /clock, /diagnostics."""
 
@@ -128,17 +144,20 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
         probe.arrivals.clear()
         c0, w0, b0, p0 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
+        t0 = thread_seconds(proc.pid)
         a0, d0 = probe.diags[-1]
         while time.monotonic() < w0 + seconds:
             ex.spin_once(timeout_sec=0.05)
         c1, w1, b1, p1 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
+        t1 = thread_seconds(proc.pid)
         a1, d1 = probe.diags[-1]
     out = dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0,
                overruns=int(d1['overruns']) - int(d0['overruns']),
                # simulated time between two /diagnostics messages over their arrival times
                rtf=(float(d1['sim_time_s']) - float(d0['sim_time_s'])) / (a1 - a0),
-               others=((b1 - b0) - (c1 - c0) - (p1 - p0)) / (w1 - w0), last=d1)
+               others=((b1 - b0) - (c1 - c0) - (p1 - p0)) / (w1 - w0), last=d1,
+               threads={k: (t1[k] - t0.get(k, 0.0)) / (w1 - w0) for k in t1})
     if displacement and 'pacing_anchor_monotonic_s' in d1:
         a_wall = float(d1['pacing_anchor_monotonic_s'])
         a_sim = float(d1['pacing_anchor_sim_s'])
@@ -189,6 +208,9 @@ def report(paced, fast, rotor):
     print(f'  real-time factor at real_time_factor 0     {fast["rtf"]:6.1f}   (target >= 30: '
           f'{"ok" if ok_rtf else "MISSED"}; {fast["cpu"] * 100:.0f} % CPU, publishing every '
           f'topic, over {fast["wall"]:.0f} s)')
+    busy = sorted(((v, k) for k, v in paced['threads'].items() if v >= 0.0005), reverse=True)
+    print('  per thread at real_time_factor 1: ' + ', '.join(f'{k} {100 * v:.1f} %'
+                                                          for v, k in busy))
     print(f'  other processes on the machine used {paced["others"]:.2f} / {fast["others"]:.2f} '
           'cores during the two runs (the probe in this process not counted)')
 

@@ -12,6 +12,8 @@ node's first start reaches its first block in seconds:
   ``simulate --out`` all run: a recording, an analysis and a speed ramp with retunes;
 * the sweeps (``analysis.sweep``/``dynamics.run_cases``: ``bifurcation``, ``fitmap``,
   ``poincare``) and the fit-design 1X tails;
+* the flexible rotor's kernels outside the engine: its Poincare runs (``fig22``, ``calibrate``,
+  flexible sweeps) and its blocks, with the exponential integrator (its default) and RK4;
 
 The vibrometer model (``core/vibrometer.py``) is numpy/scipy, nothing to compile. The same
 kernel with other argument types would compile again, so every call here goes through the
@@ -63,6 +65,19 @@ def warm_sweeps(model) -> None:
                    Settings(n_rev=22, n_skip=2, tail_revs=1, samples_per_rev=16))
 
 
+def warm_flexible(model, op) -> None:
+    """The flexible rotor's Poincare runs and blocks, exponential and RK4 (the engine warms
+    the exponential block as the node runs it)."""
+    from .core.rotor import rotor_model
+    for integrator in ('exponential', 'rk4'):
+        rotor = rotor_model('flexible', model, integrator)
+        system = rotor.build(model, op)
+        rest = rotor.equilibrium(system)
+        system = rotor.prepare(system, rest)
+        rotor.run_cases([system], [rest], 3, 1, 1e-5, threads=1)
+        rotor.simulate(system, 0.001, 1e-5)
+
+
 def warm() -> list[str]:
     """Run every path; returns the names of those run."""
     from .core.params import load_model, validate_inputs
@@ -71,7 +86,8 @@ def warm() -> list[str]:
     done = []
     for name, run in (('core', lambda: warm_core(model, op)),
                       ('engine (node, simulate, recorder)', lambda: warm_engine(model)),
-                      ('sweeps', lambda: warm_sweeps(model))):
+                      ('sweeps', lambda: warm_sweeps(model)),
+                      ('flexible rotor', lambda: warm_flexible(model, op))):
         run()
         done.append(name)
     return done

@@ -142,10 +142,12 @@ def test_compiled_rhs_matches_the_linear_algebra(model, rotor):
 def test_folded_gyroscopic_operator_matches_the_per_stage_one(model, rotor):
     """At constant speed the kernel folds w G into the damping columns once; any alpha != 0
     adds it at each stage instead. A negligible alpha (1e-300: the same speeds, angles and
-    unbalance force to the last bit) takes the unfolded path, so both must run alike."""
+    unbalance force to the last bit) takes the unfolded path, so both must run alike. (The RK4
+    kernel's operator: the exponential integrator takes G from its modal form.)"""
     from dataclasses import replace
 
     from spindle_sim.core.params import GMM
+    rotor = rotor_model('flexible', integrator='rk4')
     op = _op(12000.0)
     system = rotor.with_unbalance(rotor.build(model, op), 30 * GMM)
     rest = rotor.equilibrium(system)

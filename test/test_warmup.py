@@ -19,8 +19,10 @@ CHECK = r"""
 import contextlib, importlib, io, os, tempfile, time
 from numba.core.dispatcher import Dispatcher
 
-MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics')
-UNUSED = {'spindle_sim.core.dynamics.rhs_at'}    # tests and benchmarks only
+MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics',
+           'spindle_sim.core.flexible.kernels', 'spindle_sim.core.flexible.exponential')
+UNUSED = {'spindle_sim.core.dynamics.rhs_at',        # tests and benchmarks only
+          'spindle_sim.core.flexible.kernels._rhs_at'}
 
 
 def kernels():

@@ -46,17 +46,26 @@ def rotor_args(p, default: str) -> None:
             'lumped': "the paper's lumped 6-DOF rotor, probe at the rotor centre"}
     p.add_argument('--rotor', choices=('lumped', 'flexible'), default=default,
                    help=f'rotor model: {what[default]} (default), or {other}: {what[other]}')
+    integrator_arg(p)
     p.add_argument('--probe-station', metavar='STATION', default=None,
                    help="where the vibrometer looks (default: the model's own; lumped: "
                         'rotor_centre; flexible: shaft_end, front_bearing, motor_rotor, '
                         'rear_bearing)')
 
 
+def integrator_arg(p) -> None:
+    p.add_argument('--integrator', choices=('auto', 'exponential', 'rk4'), default='auto',
+                   help="time integrator: auto (the rotor model's default: flexible "
+                        'exponential, lumped rk4), exponential (exponential Adams, 4th order, '
+                        'in modal coordinates; flexible only) or rk4 (classical RK4, the '
+                        'reference)')
+
+
 def rotor_from(args, model=None):
     """(RotorModel for ``model``, station) of --rotor / --probe-station, ValueError naming the
     allowed."""
     from ..core.rotor import rotor_model
-    rotor = rotor_model(args.rotor, model)
+    rotor = rotor_model(args.rotor, model, getattr(args, 'integrator', 'auto'))
     return rotor, rotor.station(args.probe_station)
 
 

@@ -146,6 +146,8 @@ def _engine_values(args, model):
     base.update(speed_rpm=float(args.speed_rpm), clearance_um=float(args.clearance_um),
                 interference_um=float(args.interference_um), start=args.start,
                 rotor_model=args.rotor, probe_station=args.probe_station or '')
+    if args.integrator != 'auto':            # (else a --params-file's integrator stands)
+        base['integrator'] = args.integrator
     if args.unbalance_gmm is not None:
         base['unbalance_gmm'] = float(args.unbalance_gmm)
     if args.preload_n is not None:

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import sys
 
-from ._common import RIG_RANGES_RPM, finish, model_args, progress, rig_args, rig_speeds
+from ._common import (RIG_RANGES_RPM, finish, integrator_arg, model_args, progress, rig_args,
+                      rig_speeds)
 
 
 def add_parsers(sub) -> None:
@@ -26,6 +27,7 @@ def add_parsers(sub) -> None:
     s.add_argument('--probe-station', metavar='STATION', default=None,
                    help="where the vibrometer looks (default: the model's own, flexible: "
                         'shaft_end)')
+    integrator_arg(s)
     rig_args(s, 20)
     s.add_argument('--duration-s', type=float, default=0.4, metavar='S',
                    help='simulated time per speed (default 0.4)')
@@ -49,7 +51,7 @@ def cmd_fig22(args) -> int:
         for k, n in enumerate(speeds):
             values = H.values_for(model, speed_rpm=float(n), clearance_um=args.clearance_um,
                                   interference_um=args.interference_um,
-                                  rotor_model=args.rotor,
+                                  rotor_model=args.rotor, integrator=args.integrator,
                                   probe_station=args.probe_station or '')
             s = H.steady(model, values, args.duration_s, transient)
             rows.append({'speed_rpm': float(n), 'probe_station': s['probe_station'],
@@ -63,7 +65,8 @@ def cmd_fig22(args) -> int:
     finally:
         if bar:
             bar.close()
-    out = {'rotor_model': args.rotor, 'clearance_um': args.clearance_um,
+    out = {'rotor_model': args.rotor, 'integrator': args.integrator,
+           'clearance_um': args.clearance_um,
            'interference_um': args.interference_um, 'duration_s': args.duration_s,
            'transient_s': transient, 'rig_critical_ranges_rpm': [list(r) for r in RIG_RANGES_RPM],
            'speeds': rows}

@@ -71,8 +71,9 @@ class RotorModel(abc.ABC):
         """A multistep history for :meth:`integrate` (None: the integrator needs none)."""
         return None
 
-    def prepare(self, system, rest):
-        """``system`` made ready to integrate about ``rest`` (default: as it is)."""
+    def prepare(self, system, rest, dt: float | None = None):
+        """``system`` made ready to integrate about ``rest`` with steps ``dt`` (default: as it
+        is)."""
         return system
 
     @property

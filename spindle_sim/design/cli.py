@@ -96,7 +96,7 @@ def _settings(args):
     from .runner import Settings
     return Settings(n_rev=args.revs, n_skip=args.transient_revs, start=args.start,
                     dt=float(args.step_s), tail_revs=args.tail_revs, rotor=args.rotor,
-                    probe_station=args.probe_station or '')
+                    probe_station=args.probe_station or '', integrator=args.integrator)
 
 
 def _progress(total, initial, enabled):

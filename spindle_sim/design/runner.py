@@ -68,6 +68,7 @@ class Settings:
     samples_per_rev: int = 100    # at least this many samples per revolution in the tail
     rotor: str = 'lumped'         # rotor model ('lumped', the paper's, or 'flexible')
     probe_station: str = ''       # where the amplitudes are read ('' = the model's probe)
+    integrator: str = 'auto'      # 'auto' (the model's default), 'exponential' or 'rk4'
 
     def __post_init__(self):
         if not (isinstance(self.n_rev, int) and isinstance(self.n_skip, int)):
@@ -88,7 +89,8 @@ class Settings:
             raise ValueError(f'--start={self.start!r}: allowed {", ".join(dyn.START_MODES)}')
         if not (isinstance(self.dt, float) and 0 < self.dt <= 1e-4):
             raise ValueError(f'--step-s={self.dt!r}: allowed above 0 to 1e-4 s')
-        rotor_model(self.rotor).station(self.probe_station or None)   # names the allowed
+        rotor_model(self.rotor, integrator=self.integrator).station(   # names the allowed
+            self.probe_station or None)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -105,7 +107,7 @@ def evaluate_batch(model, points, settings: Settings, threads=None) -> list:
         n, c, i = point_key(p)
         cells.setdefault((n, i), []).append(c)
     rows = []
-    rotor = rotor_model(settings.rotor, model)
+    rotor = rotor_model(settings.rotor, model, settings.integrator)
     station = settings.probe_station or None
     for (n, i), cs in cells.items():
         ops = [validate_inputs(n, c, i) for c in cs]
@@ -147,7 +149,8 @@ def tail_revolutions(motion, tail_revs: int) -> int:
 def one_x(model, ops, res, settings: Settings, threads=None, rotor=None):
     """(amplitudes (S, 2) m of 1X at the probe; tail revolutions (S,)) continuing each case of
     ``res`` from its last section state. NaN where the run or its continuation failed."""
-    rotor = rotor_model(settings.rotor, model) if rotor is None else rotor
+    rotor = (rotor_model(settings.rotor, model, settings.integrator) if rotor is None
+             else rotor)
     S = len(ops)
     systems = rotor.build_many(model, ops, tables=False)      # the same systems as the sweep's
     omegas = np.array([op.speed for op in ops])

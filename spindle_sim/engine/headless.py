@@ -20,9 +20,7 @@ from ..core.params import RUN_RANGES, check_range
 from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..interface import TOPICS
 from . import settings as S
-from .integrator import Integrator
-from .simulation import CHUNK_BLOCKS, Simulation
-from .sinks import McapSink
+from .integrator import CHUNK_BLOCKS, Integrator
 
 HARMONIC_ORDERS = (0.5, 1.0, 2.0, 3.0)
 
@@ -89,6 +87,8 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
         raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
     if not overwrite and os.path.exists(path):
         raise FileExistsError(f'{path}: exists; give another name or --force to replace it')
+    from .simulation import Simulation    # (the message encoders: only for a recording)
+    from .sinks import McapSink
     sim = Simulation(values, model, None, log or StderrLog(False), rotor)
     stopped = []
 

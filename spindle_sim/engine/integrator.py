@@ -35,6 +35,9 @@ from ..core.params import RPM
 from . import settings as S
 from .worker import BuildRequest, Built, StiffnessWorker
 
+# blocks integrated and measured together at real_time_factor 0 (here, not in simulation.py,
+# so that the headless analysis does not import the message encoders)
+CHUNK_BLOCKS = 8
 RETUNE_RPM = 50.0              # during a speed ramp, a new system every this many rpm
 # the most a ramped parameter changes per rebuild (edge units)
 # (temperature_scale 0 to 3 moves the effective clearances by ~0.5-1.3 um at these speeds)
@@ -312,4 +315,4 @@ class Integrator:
         return str(err)
 
 
-__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM']
+__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM', 'CHUNK_BLOCKS']

@@ -32,10 +32,9 @@ from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
-from .integrator import Integrator
+from .integrator import CHUNK_BLOCKS, Integrator
 from .measurement import Measurement
 
-CHUNK_BLOCKS = 8               # blocks integrated and measured together at real_time_factor 0
 CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chunks later)
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most

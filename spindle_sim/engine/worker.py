@@ -132,11 +132,11 @@ class StiffnessWorker(threading.Thread):
             system = self.rotor.build(model, op, inner)
             rest = (self.rotor.equilibrium(system) if req.full or req.rest is None
                     else req.rest)
-            # the integrator's own preparation about the rest (the flexible rotor's modal
-            # transform at this speed and fit), off the real-time path
-            system = self.rotor.prepare(system, rest)
             nat = self.rotor.natural_frequencies(system, rest)
             sub = self.rotor.substeps(system, rest, self.sample_period, MAX_SUBSTEPS)
+            # the integrator's own preparation about the rest (the flexible rotor's modal
+            # transform at this speed and fit, and its internal step), off the real-time path
+            system = self.rotor.prepare(system, rest, self.sample_period / sub)
             return Built(req, system, rest, nat, sub, self.rotor.supports(system),
                          seconds=time.perf_counter() - t0)
         except Exception as e:          # noqa: BLE001 - reported on /diagnostics; old system stays

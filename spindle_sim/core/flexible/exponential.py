@@ -118,11 +118,14 @@ def _lagrange() -> np.ndarray:
 _A = _lagrange()
 
 
-def adams_weights(z: np.ndarray) -> np.ndarray:
-    """beta_j(z) / h, j = 0..3 (4, len(z)), of the 4-step exponential Adams formula."""
-    ph = _phi(z, ORDER)
+def adams_weights(z: np.ndarray, theta: float = 1.0) -> np.ndarray:
+    """beta_j / h, j = 0..3 (4, len(z)), of the 4-step exponential Adams formula taken to
+    t + theta h (theta 1: the step; 0 < theta < 1: its dense output, the same cubic in N
+    integrated to theta h against e^(lambda (theta h - s)))."""
+    ph = _phi(theta * np.asarray(z, dtype=complex), ORDER)
     fact = np.array([math.factorial(m) for m in range(ORDER)], dtype=float)
-    return np.einsum('jm,m,mk->jk', _A, fact, ph[1:ORDER + 1])
+    tm = theta ** np.arange(1, ORDER + 1, dtype=float)          # theta^(m+1)
+    return np.einsum('jm,m,m,mk->jk', _A, fact, tm, ph[1:ORDER + 1])
 
 
 @dataclass(frozen=True)
@@ -158,9 +161,32 @@ class ModalForm:
                  split(self.W.T), np.ascontiguousarray(self.Kc), float(self.speed),
                  split(self.lam), split(self.pg))
             c = c + (np.ascontiguousarray(c[MF_Y].T),)
-            if len(self._coef) > 8:
+            if len(self._coef) > 16:
                 self._coef.clear()
             self._coef[dt] = c
+        return c
+
+    def dense_args(self, dt: float, k: int) -> tuple:
+        """(E, B, cg) of the dense outputs at theta = j / k, j = 1 .. k - 1, of a step ``dt``:
+        (k - 1, 2m), (k - 1, 4, 2m), (k - 1, 2m); empty for k 1."""
+        key = ('dense', dt, k)
+        c = self._coef.get(key)
+        if c is None:
+            m = self.lam.size
+            E = np.zeros((max(k - 1, 0), 2 * m))
+            B = np.zeros((max(k - 1, 0), ORDER, 2 * m))
+            cg = np.zeros((max(k - 1, 0), 2 * m))
+            z = self.lam * dt
+            for j in range(1, k):
+                th = j / k
+                e = np.exp(th * z)
+                b = adams_weights(z, th) * dt
+                g = th * dt * _phi(th * z, 1)[1] * self.pg
+                E[j - 1] = np.concatenate([e.real, e.imag])
+                B[j - 1] = np.concatenate([b.real, b.imag], axis=-1)
+                cg[j - 1] = np.concatenate([g.real, g.imag])
+            c = (E, B, cg)
+            self._coef[key] = c
         return c
 
 
@@ -391,13 +417,40 @@ def _boot_step(y, t, dt, q, phase0, omega0, alpha, p, AT, g, AGT, bg, Bu, Bb, ta
                  alpha, g, h, p, AT, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
 
 
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _dense(q, E, B, cg, N, head, j, qd):
+    """The dense output theta = (j + 1) / k of the coming step into ``qd`` (as _adams)."""
+    m = q.shape[0] // 2
+    h1 = (head + 3) % 4
+    h2 = (head + 2) % 4
+    h3 = (head + 1) % 4
+    for k in range(m):
+        a = q[k]
+        b = q[m + k]
+        xr = E[j, k] * a - E[j, m + k] * b + cg[j, k]
+        xi = E[j, k] * b + E[j, m + k] * a + cg[j, m + k]
+        for r, hh in ((0, head), (1, h1), (2, h2), (3, h3)):
+            nr = N[hh, k]
+            ni = N[hh, m + k]
+            xr += B[j, r, k] * nr - B[j, r, m + k] * ni
+            xi += B[j, r, k] * ni + B[j, r, m + k] * nr
+        qd[k] = xr
+        qd[m + k] = xi
+
+
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
-              out, stride, mf, N, q, meta, boot):
+              out, stride, mf, N, q, meta, boot, dense):
     """Advance ``y`` in place by ``nsteps`` exponential Adams steps (the contract of
     :func:`.kernels.rk4_block`). The history: ``N`` (4, 2m) the last four N, ``q`` (2m) the
     modal state, ``meta`` = (valid rows, row of the current step); with fewer than 4 valid rows
-    the run starts with RK4 steps of dt / ``boot``. Returns (status, steps done)."""
+    the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
+    :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
+    and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
+    between are the method's dense output. Returns (status, output steps done)."""
+    Ed, Bd, cgd = dense
+    kd = Ed.shape[0] + 1
+    qd = np.empty(q.shape[0])
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     YT = mf[MF_YT]
@@ -426,11 +479,35 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     s0 = math.sin(phase0)
     cf, sf = _small_rotation(omega * dt)
     booting = meta[0] < 4
-    for i in range(nsteps):
+    base = dt / kd                      # output step
+    for i in range(nsteps // kd):
         t1 = (i + 1) * dt
+        if not booting and kd > 1 and stride > 0:
+            # the dense outputs inside this step (history row ``head`` is its start)
+            for j in range(kd - 1):
+                count += 1
+                if count == stride:
+                    _dense(q, Ed, Bd, cgd, N, head, j, qd)
+                    _state(qd, YT, out[k_out])
+                    k_out += 1
+                    count = 0
+        elif kd > 1 and stride > 0:
+            # start-up: RK4 output steps of ``base``, the states between taken as they come
+            for j in range(kd - 1):
+                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
+                           AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+                count += 1
+                if count == stride:
+                    out[k_out, :] = y
+                    k_out += 1
+                    count = 0
         if booting:
-            _boot_step(y, i * dt, dt, boot, phase0, omega, alpha, p, AT, g, AGT, bg, Bu, Bb,
-                       tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+            if kd > 1 and stride > 0:
+                _boot_step(y, i * dt + (kd - 1) * base, base, boot, phase0, omega, alpha, p,
+                           AT, g, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+            else:
+                _boot_step(y, i * dt, dt, boot * kd, phase0, omega, alpha, p, AT, g, AGT, bg,
+                           Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
             _project(y, W, q)
         else:
             _adams(q, E, B, cg, N, head)
@@ -454,7 +531,8 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
             booting = meta[0] < 4
         if stride > 0:
             count += 1
-        checking = (i + 1) % kr.CHECK == 0 or i + 1 == nsteps
+        done = (i + 1) * kd
+        checking = done % kr.CHECK == 0 or done + kd > nsteps
         emit = stride > 0 and count == stride
         if (checking or emit) and meta[0] >= 4:
             _state(q, YT, y)
@@ -464,14 +542,14 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                 y[:] = good
                 meta[0] = 0
                 meta[1] = head
-                return st, i + 1
+                return st, done
             good[:] = y
         if emit:
             out[k_out, :] = y
             k_out += 1
             count = 0
     meta[1] = head
-    return STATUS_OK, nsteps
+    return STATUS_OK, (nsteps // kd) * kd
 
 
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
@@ -595,17 +673,68 @@ def step_allowed(modal: ModalForm, dt: float) -> bool:
     return modal.residual_rate * dt <= EXPLICIT_MARGIN * AB4_INTERVAL
 
 
+DENSE = 2                     # the larger internal step: this many output steps
+DENSE_MAX_STEP = 20e-6        # s: never longer (at 40 us the 20000 rpm orbit diverges)
+DENSE_RATE = 0.45             # the contact's tangent rate times the long step at most
+VERIFY_S = 0.02               # s of the check run from rest
+VERIFY_TOL = 1e-5             # its RMS difference to the short step, of the orbit range
+
+
+def dense_factor(system, modal: ModalForm, rest, dt: float) -> tuple[int, str]:
+    """(k, why): the internal step k dt (k = DENSE) with dense output where it is safe at this
+    operating point, else 1 (why names what refused it). Chosen from the eigenvalues (the
+    step's unbalance phase and the step limit) and the contact's tangent stiffness (its rate
+    times the step at most DENSE_RATE), then checked: VERIFY_S from rest with both steps, the
+    shaft end's RMS difference at most VERIFY_TOL of its range. Cached per step on ``modal``."""
+    key = ('dense-factor', dt)
+    hit = modal._coef.get(key)
+    if hit is not None:
+        return hit
+    h = DENSE * dt
+    why = ''
+    if h > DENSE_MAX_STEP * (1 + 1e-9):
+        why = f'a step of {h:g} s is beyond {DENSE_MAX_STEP:g} s'
+    elif modal.residual_rate * h > DENSE_RATE:
+        why = (f'the contact tangent rate {modal.residual_rate:.3g} 1/s times {h:g} s is '
+               f'beyond {DENSE_RATE:g}')
+    elif modal.speed * h > 0.1:
+        why = f'the shaft turns {modal.speed * h:.3g} rad per step (beyond 0.1)'
+    else:
+        n = int(round(VERIFY_S / h)) * DENSE
+        runs = []
+        for k in (1, DENSE):
+            y = np.array(rest, dtype=float)
+            o = np.empty((n, y.size))
+            st, _ = integrate(y, dt, n, 0.0, modal.speed, 0.0, system, modal, o, 1, None, k)
+            if st != STATUS_OK:
+                why = f'the check run with the step {k * dt:g} s diverged'
+                break
+            runs.append(o[n // 2:, :2])
+        if not why:
+            rng = float(np.ptp(runs[0], axis=0).max())
+            err = float(np.sqrt(np.mean((runs[1] - runs[0]) ** 2))) / max(rng, 1e-300)
+            if not err <= VERIFY_TOL:
+                why = (f'the check run with the step {h:g} s is {err:.2g} of the orbit off the '
+                       f'{dt:g} s one (allowed {VERIFY_TOL:g})')
+    out = (1, why) if why else (DENSE, '')
+    modal._coef[key] = out
+    return out
+
+
 def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out, stride,
-              history: History | None = None):
+              history: History | None = None, dense: int = 1):
     """:func:`exp_block` on ``system`` with ``modal`` and ``history`` (a fresh start when None
-    or not valid for this call); (status, steps done)."""
-    mf = modal.kernel_args(dt)
+    or not valid for this call); with ``dense`` k > 1 each step is k steps ``dt`` long, the
+    states in between its dense output (``nsteps`` a multiple of k). (status, steps done)."""
+    h = dt * dense
+    mf = modal.kernel_args(h)
     hist = History() if history is None else history
-    hist.arrays_for(system, modal.lam.size, dt, y, phase0, omega)
-    st, done = exp_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride,
-                         mf, hist.N, hist.q, hist.meta, boot_substeps(dt))
+    hist.arrays_for(system, modal.lam.size, h, y, phase0, omega)
+    st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride,
+                         mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
+                         modal.dense_args(h, dense))
     T = nsteps * dt
-    hist.record(system, dt, y, phase0 + omega * T + 0.5 * alpha * T * T, omega + alpha * T,
+    hist.record(system, h, y, phase0 + omega * T + 0.5 * alpha * T * T, omega + alpha * T,
                 st == STATUS_OK)
     return st, done
 
@@ -617,4 +746,4 @@ def poincare(y, dt, omega, phase0, n_rev, n_skip, system, modal: ModalForm, sect
 
 
 __all__ = ['ModalForm', 'History', 'modal_form', 'adams_weights', 'integrate', 'poincare',
-           'step_allowed', 'boot_substeps', 'exp_block', 'exp_poincare_run']
+           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_poincare_run']

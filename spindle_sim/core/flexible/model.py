@@ -387,8 +387,9 @@ class FlexibleRotor(RotorModel):
     integrator = 'exponential'
 
     def __init__(self, geometry: Geometry | None = None, model=None,
-                 integrator: str = 'exponential'):
+                 integrator: str = 'exponential', dense: bool = True):
         self.use_integrator(integrator)
+        self.dense = dense          # the exponential integrator's longer step where it is safe
         self._modal = collections.OrderedDict()      # id(system) -> (system, modal form)
         self._modal_lock = threading.Lock()
         self.geometry = geometry or _default_geometry()
@@ -465,16 +466,22 @@ class FlexibleRotor(RotorModel):
         return most
 
     # -- running -------------------------------------------------------------------------------
-    def prepare(self, system, rest) -> FlexSystem:
+    def prepare(self, system, rest, dt: float | None = None) -> FlexSystem:
         """``system`` with its modal form about ``rest`` when the exponential integrator runs
-        (a form that cannot be made is kept as the reason: that system runs RK4)."""
-        if self.integrator != 'exponential' or system.modal is not None:
+        (a form that cannot be made is kept as the reason: that system runs RK4); with ``dt``
+        also the choice of its internal step (:func:`.exponential.dense_factor`)."""
+        if self.integrator != 'exponential':
             return system
-        try:
-            modal = expo.modal_form(system, rest)
-        except (ValueError, np.linalg.LinAlgError) as e:
-            modal = f'exponential integrator refused: {e}'
-        return replace(system, modal=modal)
+        if system.modal is None:
+            try:
+                modal = expo.modal_form(system, rest)
+            except (ValueError, np.linalg.LinAlgError) as e:
+                modal = f'exponential integrator refused: {e}'
+            system = replace(system, modal=modal)
+        if dt is not None and self.dense and isinstance(system.modal, expo.ModalForm) and \
+                expo.step_allowed(system.modal, dt):
+            expo.dense_factor(_with_tables(system), system.modal, rest, dt)
+        return system
 
     def modal(self, system):
         """The modal form the exponential integrator uses for ``system`` (made about its static
@@ -503,11 +510,27 @@ class FlexibleRotor(RotorModel):
     def new_history(self):
         return expo.History() if self.integrator == 'exponential' else None
 
+    def internal_step(self, system, dt: float) -> tuple[int, str]:
+        """(k, why): the exponential integrator's internal step is k dt, its dense output in
+        between (k 1: why it is not longer). Decided by :meth:`prepare` with ``dt``, else here
+        from the static equilibrium."""
+        m = self.modal(system) if self.integrator == 'exponential' else None
+        if m is None or not self.dense:
+            return 1, 'not the exponential integrator, or dense output off'
+        hit = m._coef.get(('dense-factor', dt))
+        if hit is None:
+            hit = expo.dense_factor(_with_tables(system), m,
+                                    self.equilibrium(_with_tables(system)), dt)
+        return hit
+
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
                   history=None):
         if self.runs_exponential(system, dt):
-            return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system, self.modal(system),
-                                out, stride, history)
+            k = self.internal_step(system, dt)[0]
+            if nsteps % k:
+                k = 1
+            return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
+                                  self.modal(system), out, stride, history, k)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
