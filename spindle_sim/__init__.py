@@ -27,6 +27,8 @@ module                          responsibility
 ``core.measure``                median-averaging filter, ranges, model-vs-measurement errors
 ``core.vibrometer``             the laser vibrometer: runout, speckle, noise, low-pass,
                                 quantization, clipping; the decimation filter
+``core.vibrometer_chain``       the vibrometer's chain fused in one compiled pass
+``core.flexible.exponential``   the flexible rotor's exponential Adams integrator (modal)
 ``engine``                      the simulation engine shared by node, headless and CLI
                                 (its own table: settings, integrator, worker, measurement,
                                 diagnostics, messages, simulation, sinks, headless)

@@ -15,8 +15,9 @@ node's first start reaches its first block in seconds:
 * the flexible rotor's kernels outside the engine: its Poincare runs (``fig22``, ``calibrate``,
   flexible sweeps) and its blocks, with the exponential integrator (its default) and RK4;
 
-The vibrometer model (``core/vibrometer.py``) is numpy/scipy, nothing to compile. The same
-kernel with other argument types would compile again, so every call here goes through the
+The vibrometer model (``core/vibrometer.py``) runs its chain fused in one compiled pass from its
+second block on (``warm_core`` runs two). The same kernel with other argument types would
+compile again, so every call here goes through the
 public entry points with the argument types their callers use.
 """
 
@@ -40,6 +41,13 @@ def warm_core(model, op) -> None:
     y_eq = dyn.static_equilibrium(system)             # rhs_exact_at, support_force
     dyn.natural_frequencies(system, y_eq)
     dyn.simulate(system, 0.002)                       # rk4_block
+    import numpy as np
+
+    from .core.vibrometer import Vibrometer, VibrometerConfig
+    vib = Vibrometer(VibrometerConfig())
+    t = np.arange(1000) * 1e-5
+    for _ in range(2):                                # the second block: the fused chain
+        vib.process(1e-6 * np.sin(1e3 * t), 1e-6 * np.cos(1e3 * t), 1e3 * t)
 
 
 def warm_engine(model) -> None:

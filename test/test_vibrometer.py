@@ -198,3 +198,27 @@ def test_decimator_is_centred_flat_and_anti_aliased():
     # output k is available once input k + delay has arrived
     k, _ = Decimator(100, FS, first_index=1).process(np.zeros((2, 100 + d.delay)))
     assert list(k) == [100]
+
+
+@pytest.mark.parametrize('changes', [
+    {}, {'enable_lowpass': False}, {'enable_quantization': False, 'enable_noise': False},
+    {'range': 2e-6}, {'enable_runout': False, 'enable_speckle': False}, {'filter_order': 2},
+    {'filter_order': 6}, {'bandwidth': 1e3}])
+def test_the_fused_chain_gives_the_steps_samples_bit_for_bit(changes):
+    """Vibrometer.process (the fused compiled pass where it applies) against process_steps
+    (numpy / scipy), block by block over blocks of uneven length, clipping counted alike."""
+    cfg = replace(VibrometerConfig(), **changes)
+    fused, steps = Vibrometer(cfg), Vibrometer(cfg)
+    rng = np.random.default_rng(3)
+    t0 = 0
+    for n in (1000, 1, 37, 1000, 4096, 500):
+        t = (t0 + np.arange(n)) / cfg.sample_rate
+        t0 += n
+        x = 3e-6 * np.sin(2 * math.pi * 170 * t) + 1e-7 * rng.standard_normal(n)
+        y = 3e-6 * np.cos(2 * math.pi * 170 * t) - 5e-7
+        angle = 2 * math.pi * 170 * t + 12.0
+        a = fused.process(x, y, angle)
+        b = steps.process_steps(x, y, angle)
+        assert np.array_equal(a, b), changes
+        assert fused.clipped == steps.clipped
+    assert fused.samples == steps.samples == t0

@@ -20,7 +20,8 @@ import contextlib, importlib, io, os, tempfile, time
 from numba.core.dispatcher import Dispatcher
 
 MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics',
-           'spindle_sim.core.flexible.kernels', 'spindle_sim.core.flexible.exponential')
+           'spindle_sim.core.flexible.kernels', 'spindle_sim.core.flexible.exponential',
+           'spindle_sim.core.vibrometer_chain')
 UNUSED = {'spindle_sim.core.dynamics.rhs_at',        # tests and benchmarks only
           'spindle_sim.core.flexible.kernels._rhs_at'}
 

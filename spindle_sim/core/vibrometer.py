@@ -41,6 +41,13 @@ Default values and why (all SI here; the ROS node exposes them in um, nm, pm/sqr
 Every part has an ``enable_*`` switch; with all off the output is the input, bit for bit.
 Blocks may have any length: the filter state, the noise generator and the angle-locked parts
 carry over, so processing a signal in blocks gives exactly the same samples as one long call.
+
+The chain runs fused in one compiled pass (:func:`.vibrometer_chain.chain`: table look-up,
+noise, the transfer-function low-pass, quantization, clipping per sample, the same operations
+in the same order as the numpy / scipy steps, so bit for bit the same samples; tested) wherever
+the low-pass is in transfer-function form or off; the first block (the filter's start at rest)
+and the second-order-section filters run the numpy / scipy steps
+(:meth:`Vibrometer.process_steps`).
 """
 
 from __future__ import annotations
@@ -205,6 +212,36 @@ class Vibrometer:
             raise ValueError(f'x, y and angle must have the same length, got {n}, '
                              f'{np.size(y)}, {np.size(angle)}')
         c = self.config
+        lowpass = c.enable_lowpass
+        if n == 0 or (lowpass and (self._ba is None or self._zi is None)):
+            return self.process_steps(x, y, angle)
+        locked = (c.enable_runout and c.runout > 0) or (c.enable_speckle and c.speckle > 0)
+        if locked and self._table is None:
+            self.phase_locked(np.zeros(1))                   # makes the table
+        noisy = c.enable_noise and c.noise_density > 0.0
+        if noisy:
+            noise = self._noise.standard_normal((n, 2))
+            noise *= c.noise_rms
+        else:
+            noise = _NO_NOISE
+        b, a = self._ba if lowpass else (_NO_TAPS, _NO_TAPS)
+        if lowpass:
+            self._zi = np.ascontiguousarray(self._zi)          # (one compiled signature)
+        from .vibrometer_chain import chain     # (numba: imported only by a run that uses it)
+        m = np.empty((2, n))
+        self.clipped = chain(x, np.asarray(y, dtype=float), np.asarray(angle, dtype=float),
+                              self._table if locked else _NO_TABLE, self.TABLE / (2 * math.pi),
+                              noise, b, a, self._zi if lowpass else _NO_ZI,
+                              c.resolution if c.enable_quantization else 0.0,
+                              c.range if c.enable_clipping else math.inf, m)
+        self.samples += n
+        return m
+
+    def process_steps(self, x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        """:meth:`process` step by step with numpy / scipy (the definition of the chain)."""
+        x = np.asarray(x, dtype=float)
+        n = x.size
+        c = self.config
         m = np.empty((2, n))
         m[0] = x
         m[1] = y
@@ -230,6 +267,12 @@ class Vibrometer:
                 np.clip(m, -c.range, c.range, out=m)
         self.samples += n
         return m
+
+
+_NO_NOISE = np.zeros((0, 2))
+_NO_TAPS = np.zeros(0)
+_NO_TABLE = np.zeros((0, 2))
+_NO_ZI = np.zeros((2, 0))
 
 
 class _FirStage:
