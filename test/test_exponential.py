@@ -112,6 +112,25 @@ def test_non_periodic_points_keep_their_statistics(model, rotor, point):
     assert stats(exp) == pytest.approx(stats(ref), rel=0.06)
 
 
+@pytest.mark.parametrize('point, k', [((3000, 4, 10), 2), ((10000, 15, 2), 2), ((500, 0, 30), 2),
+                                      ((10000, 4, 10), 1), ((20000, 4, 10), 1)])
+def test_the_longer_step_is_taken_where_checked_and_matches_rk4(model, rotor, point, k):
+    """The 20 us internal step with dense output where its check accepts it (through the
+    rotor's integrate, as the engine runs it), refused (with the reason) where not."""
+    system, rest = _system(rotor, model, *point)
+    system = rotor.prepare(system, rest, DT)
+    got, why = rotor.internal_step(system, DT)
+    assert got == k, why
+    assert (why == '') == (k > 1)
+    ref = _run(system, rest, 'rk4', 1e-6, 0.1)
+    y = rest.copy()
+    out = np.empty((10000, len(y)))
+    st, done = rotor.integrate(y, DT, 10000, 0.0, system.speed, 0.0, system, out, 1,
+                               rotor.new_history())
+    assert st == 0 and done == 10000
+    assert _rms_error(out, ref) <= 1e-5
+
+
 def test_blocks_with_a_history_continue_bit_for_bit(model, rotor):
     """Split into blocks with a History the run is the one-block run's; without one every block
     starts again (RK4 start-up) and stays close."""

@@ -526,7 +526,9 @@ class FlexibleRotor(RotorModel):
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
                   history=None):
         if self.runs_exponential(system, dt):
-            k = self.internal_step(system, dt)[0]
+            # the longer step was checked at the system's own constant speed: not in a ramp
+            k = self.internal_step(system, dt)[0] if alpha == 0.0 and omega == system.speed \
+                else 1
             if nsteps % k:
                 k = 1
             return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
