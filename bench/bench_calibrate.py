@@ -4,8 +4,10 @@ Records of the node's vibrometer (noise on, seeded) from a model with unbalance 
 40 deg, loss factor 0.02, 0.6 s each; ``spindle-sim calibrate`` of the three from the model's
 defaults with the default (flexible) rotor, 5000 and 6000 rpm held out. Printed: wall time
 (target <= 60 s), model runs, seconds per run, the recovered values, the hold-outs' prediction
-errors (amplitudes in %, 1X phases in deg); then the same with 1 worker thread instead of 2 and
-with all 5 speeds fitted (none held out), as ratios to the first run.
+errors (amplitudes in %, 1X phases in deg); then the same with 1 worker thread instead of 2,
+with all 5 speeds fitted (none held out), and the first case again with ``--integrator rk4``
+(the flexible rotor's integrator before the exponential one: before / after), as ratios to the
+first run.
 
     .venv/bin/python bench/bench_calibrate.py
 """
@@ -36,13 +38,14 @@ def quiet(argv):
     return buf.getvalue()
 
 
-def calibrate(d, speeds, workers, holdout=()):
+def calibrate(d, speeds, workers, holdout=(), integrator='auto'):
     t = time.perf_counter()
     hold = ['--holdout-speeds', *map(str, holdout)] if holdout else []
     out = json.loads(quiet(['calibrate', *[str(d / f'r{n}.mcap') for n in speeds + holdout],
                             '--fit', FIT, *hold, '--output',
-                            str(d / f'out-{len(speeds)}-{workers}'), '--json', '--no-progress',
-                            '--workers', str(workers)]))
+                            str(d / f'out-{len(speeds)}-{workers}-{integrator}'), '--json',
+                            '--no-progress', '--workers', str(workers),
+                            '--integrator', integrator]))
     return time.perf_counter() - t, out
 
 
@@ -76,17 +79,18 @@ def main_() -> int:
             quiet(['simulate', '--config', str(d / 'truth.yaml'), '--speed-rpm', str(n),
                    '--clearance-um', '4', '--interference-um', '10', '--duration-s', '0.6',
                    '--out', str(d / f'r{n}.mcap'), '--json'])
-        runs = [(speeds[:3], 2, speeds[3:]), (speeds[:3], 1, speeds[3:]), (speeds, 2, ())]
+        runs = [(speeds[:3], 2, speeds[3:], 'auto'), (speeds[:3], 1, speeds[3:], 'auto'),
+                (speeds, 2, (), 'auto'), (speeds[:3], 2, speeds[3:], 'rk4')]
         base = None
-        for sp, w, held in runs:
-            wall, out = calibrate(d, sp, w, held)
+        for sp, w, held, integ in runs:
+            wall, out = calibrate(d, sp, w, held, integ)
             base = base or wall
             f = {k: round(v['value'], 4) for k, v in out['fitted'].items()}
-            print(f'{len(sp)} speeds, {w} worker(s): {wall:6.1f} s ({wall / base:.2f} x the '
-                  f'first), {out["model_runs"]} model runs of {out["seconds_per_evaluation"]:.2f}'
-                  f' s; fitted {f}' + ('   (target <= 60 s: '
-                                      f'{"ok" if wall <= 60 else "MISSED"})' if wall == base
-                                      else ''))
+            print(f'{len(sp)} speeds, {w} worker(s), integrator {integ}: {wall:6.1f} s '
+                  f'({wall / base:.2f} x the first), {out["model_runs"]} model runs of '
+                  f'{out["seconds_per_evaluation"]:.2f} s; fitted {f}' + (
+                      '   (target <= 60 s: ' f'{"ok" if wall <= 60 else "MISSED"})'
+                      if wall == base else ''))
             if held and wall == base:
                 print('\n'.join(holdout_lines(out['holdout'])))
     return 0

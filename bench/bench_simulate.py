@@ -5,7 +5,10 @@ same operating point (no output kept), (2) ``spindle-sim simulate`` (the engine:
 chunk by chunk), (3) the same with ``--data run.npy`` (every state written as it goes) and
 (4) ``simulate --out run.mcap`` (the node's recording). Each CLI run is a fresh process; its
 peak RSS is the child's own ru_maxrss (os.wait4). Targets: (2) at least half the
-kernel's speed (time ratio <= 2), peak RSS < 200 MB for any duration.
+kernel's speed (time ratio <= 2), peak RSS < 200 MB for any duration. Then, as speeds relative
+to the bare (lumped) kernel: ``simulate`` of the flexible default (target >= 0.35), the same
+with ``--integrator rk4`` (before the exponential integrator), and ``--rotor lumped`` (target
+>= 0.5).
 
     .venv/bin/python bench/bench_simulate.py [--duration-s 60]
 """
@@ -81,6 +84,16 @@ def main(argv=None) -> int:
           f'peak RSS {rss_rec:5.0f} MB')
     ok = max(rss_plain, rss_data, rss_rec) < 200
     print(f'  peak RSS target < 200 MB: {"ok" if ok else "MISSED"}')
+    rk4, _ = cli(['simulate', *OP, '--duration-s', str(d), '--json', '--integrator', 'rk4'])
+    lumped, _ = cli(['simulate', *OP, '--duration-s', str(d), '--json', '--rotor', 'lumped'])
+    print('  speed relative to the bare lumped kernel (end to end, fresh process):')
+    for name, wall, target in (('flexible, exponential (default)', plain, 0.35),
+                               ('flexible, --integrator rk4 (before)', rk4, None),
+                               ('--rotor lumped', lumped, 0.5)):
+        sp = kern / wall
+        t = '' if target is None else (f'   (target >= {target:g}: '
+                                       f'{"ok" if sp >= target else "MISSED"})')
+        print(f'    {name:38s} {wall:7.2f} s  {sp:5.3f}{t}')
     return 0
 
 

@@ -238,3 +238,23 @@ def test_poincare_sections_match_rk4(model, rotor):
     rng = np.ptp(b[0][0][:, :2], axis=0).max() + np.max(b[1][0][1, :2] - b[1][0][0, :2])
     assert np.max(np.abs(a[0][0][:, :2] - b[0][0][:, :2])) <= 1e-5 * rng
     assert rotor.orbit_size(a[1][0]) == pytest.approx(rk.orbit_size(b[1][0]), rel=1e-5)
+
+
+def test_the_command_line_selects_the_integrator(capsys):
+    """``simulate --integrator``: rk4 and the default agree on the orbit; exponential with the
+    lumped rotor is refused naming the allowed values."""
+    import json
+
+    from spindle_sim import cli
+    base = ['simulate', '--speed-rpm', '10000', '--duration-s', '0.1', '--transient-s', '0.05',
+            '--json']
+    runs = {}
+    for integrator in ('auto', 'rk4'):
+        assert cli.main(base + ['--integrator', integrator]) == 0
+        runs[integrator] = json.loads(capsys.readouterr().out)
+    a, b = runs['auto'], runs['rk4']
+    assert a['p2p_x_um'] == pytest.approx(b['p2p_x_um'], rel=1e-4)
+    assert a['harmonics_y_um']['1X'] == pytest.approx(b['harmonics_y_um']['1X'], rel=1e-4)
+    assert cli.main(base + ['--rotor', 'lumped', '--integrator', 'exponential']) != 0
+    err = capsys.readouterr().err
+    assert "integrator='exponential'" in err and 'rk4' in err
