@@ -400,10 +400,12 @@ def _adams(q, E, B, cg, N, head):
         q[m + k] = xi
 
 
-@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+@numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
 def _boot_step(y, t, dt, q, phase0, omega0, alpha, p, AT, g, AGT, bg, Bu, Bb, tab_l, tab_r,
                k1, k2, k3, k4, tmp, acc):
-    """``q`` RK4 steps of dt / q from time ``t`` of the run (physical coordinates)."""
+    """``q`` RK4 steps of dt / q from time ``t`` of the run (physical coordinates). Not
+    inlined: the start-up only, and inlining the RK4 step would triple the kernels' compile
+    time."""
     h = dt / q
     for i in range(q):
         t0 = t + i * h
