@@ -167,6 +167,42 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
     return out
 
 
+def run_bare(seconds: float, rotor):
+    """bench/bare_publisher.py (the node's messages, no simulation) in a subprocess, with the
+    same probe attached, measured as :func:`run` measures the node."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
+    cmd = [sys.executable, str(ROOT / 'bench' / 'bare_publisher.py')] + (
+        ['--rotor', rotor] if rotor else [])
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    node = rclpy.create_node('bench_probe_bare')
+    probe = Probe(node, True)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        line = proc.stdout.readline()
+        if not line.startswith('ready'):
+            raise SystemExit(f'bare publisher did not start: {line!r}')
+        end = time.monotonic() + 5.0                  # discovery
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        c0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        while time.monotonic() < w0 + seconds:
+            ex.spin_once(timeout_sec=0.05)
+        c1, w1 = cpu_seconds(proc.pid), time.monotonic()
+        got = len(probe.arrivals)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    return dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0, blocks=got)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--seconds', type=float, default=60.0,
@@ -176,6 +212,9 @@ def main(argv=None) -> int:
     p.add_argument('--rotor', action='append', choices=('lumped', 'flexible'),
                    help='rotor_model of the node (repeat for both, measured one after the '
                    "other in this run); default: the node's default")
+    p.add_argument('--bare', action='store_true',
+                   help='also measure bench/bare_publisher.py: the same messages at the same '
+                        'rates from a bare rclpy publisher, no simulation (the ROS floor)')
     args = p.parse_args(argv)
     rclpy.init()
     try:
@@ -184,6 +223,12 @@ def main(argv=None) -> int:
             paced = run(args, 1.0, args.seconds, displacement=True, extra=extra)
             fast = run(args, 0.0, args.fast_seconds, displacement=False, extra=extra)
             report(paced, fast, rotor or 'default')
+            if args.bare:
+                bare = run_bare(args.seconds, rotor)
+                print(f'  bare rclpy publisher of the same messages  {100 * bare["cpu"]:6.1f} % '
+                      f'of one core ({bare["blocks"]} blocks received over '
+                      f'{bare["wall"]:.0f} s); the node costs {paced["cpu"] / bare["cpu"]:.2f}x '
+                      f'that, {100 * (paced["cpu"] - bare["cpu"]):.1f} points above it')
     finally:
         rclpy.try_shutdown()
     return 0

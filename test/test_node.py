@@ -585,7 +585,9 @@ def test_colcon_build_and_run(ctx, tmp_path):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(lis)
     try:
-        spin_until(ex, lambda: proc.poll() is not None or len(lis.clouds) >= 5, 30.0,
+        # a fresh install has no numba cache: its first start compiles the integrator (the
+        # flexible rotor's exponential kernels: ~15 s alone, far more on a loaded machine)
+        spin_until(ex, lambda: proc.poll() is not None or len(lis.clouds) >= 5, 120.0,
                    'messages from the colcon-built node')
         assert proc.poll() is None, (tmp_path / 'node.err').read_text()
     finally:
