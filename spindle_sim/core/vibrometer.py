@@ -237,6 +237,16 @@ class Vibrometer:
         self.samples += n
         return m
 
+    @staticmethod
+    def compile() -> None:
+        """Load (or compile, after an install: seconds) the fused chain now, on a dummy sample
+        with the argument types of :meth:`process`, rather than at a run's second block (the
+        engine calls it before its first block)."""
+        from .vibrometer_chain import chain
+        one = np.zeros(1)
+        chain(one, one, one, _NO_TABLE, 1.0, _NO_NOISE, _NO_TAPS, _NO_TAPS, _NO_ZI, 0.0,
+              math.inf, np.empty((2, 1)))
+
     def process_steps(self, x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> np.ndarray:
         """:meth:`process` step by step with numpy / scipy (the definition of the chain)."""
         x = np.asarray(x, dtype=float)

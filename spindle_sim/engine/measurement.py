@@ -79,6 +79,7 @@ class Measurement:
         self.reference = reference
         self.fs = float(values['sample_rate_hz'])
         self.vib = Vibrometer(S.vibrometer_config(values))
+        Vibrometer.compile()       # (numba; not in the middle of the run, holding the GIL)
         self.decim = Decimator(int(round(self.fs / values['decimated_rate_hz'])), self.fs,
                                first_index=1)
         # the longest window plus the chunk measured ahead of publishing

@@ -394,9 +394,19 @@ class FlexibleRotor(RotorModel):
         self._modal_lock = threading.Lock()
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
-        n = _nominal_size(self.geometry, model)
-        names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
-        self.dof_names = names + tuple(f'q{i}' for i in range(len(names), n - 4)) + RING_NAMES
+        self._size_model = model
+        self._dof_names = None
+
+    @property
+    def dof_names(self) -> tuple:
+        """The coordinates' names; counted (a reduction at the nominal point) on first use, not
+        by the constructor: checking a station name needs no reduction."""
+        if self._dof_names is None:
+            n = _nominal_size(self.geometry, self._size_model)
+            names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
+            self._dof_names = (names + tuple(f'q{i}' for i in range(len(names), n - 4))
+                               + RING_NAMES)
+        return self._dof_names
 
     # -- building -------------------------------------------------------------------------
     def _supports(self, model, op, inner):
