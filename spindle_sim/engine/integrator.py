@@ -46,6 +46,18 @@ RAMP_STEP = {'clearance_um': 0.5, 'interference_um': 2.0, 'preload_n': 250.0,
 RAMPED = tuple(RAMP_STEP)
 
 
+def os_thread_name(name: str) -> None:
+    """Name the calling thread for the operating system too (Linux: /proc/<pid>/task/*/comm,
+    15 characters; what ``top -H`` and ``bench_node``'s per-thread CPU show); elsewhere
+    nothing."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)          # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 @dataclass
 class RawBlock:
     """Integrated samples of one chunk, and what the measuring side needs to know of them."""
@@ -315,4 +327,5 @@ class Integrator:
         return str(err)
 
 
-__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM', 'CHUNK_BLOCKS']
+__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM', 'CHUNK_BLOCKS',
+           'os_thread_name']

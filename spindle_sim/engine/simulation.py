@@ -32,7 +32,7 @@ from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
-from .integrator import CHUNK_BLOCKS, Integrator
+from .integrator import CHUNK_BLOCKS, Integrator, os_thread_name
 from .measurement import Measurement
 
 CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chunks later)
@@ -213,6 +213,7 @@ class Simulation:
         return run
 
     def _integrate_loop(self) -> None:
+        os_thread_name('spindle.integr')
         integ = self.integ
         while not self._stop.is_set():
             paced = integ.values['real_time_factor'] > 0
@@ -226,6 +227,7 @@ class Simulation:
                     continue
 
     def _publish_loop(self) -> None:
+        os_thread_name('spindle.publish')
         while not self._stop.is_set():
             try:
                 blk = self._chunks.get(timeout=0.1)

@@ -95,6 +95,8 @@ class StiffnessWorker(threading.Thread):
             self._cv.notify_all()
 
     def run(self) -> None:
+        from .integrator import os_thread_name
+        os_thread_name('spindle.retune')
         while True:
             with self._cv:
                 while self._request is None and not self._stopping:
