@@ -4,7 +4,9 @@ Same operating point (10000 rpm, C 4 um, I 10 um; ``--speed-rpm`` for others), s
 (1e-5 s, 100 kHz), from the static equilibrium, compiled kernels warmed first, candidates
 alternated, best of ``--repeat`` (thread CPU time). Two output patterns:
 
-* ``kernel``: one call of 400000 steps keeping every 100th state (the kernel's own speed);
+* ``kernel``: one call of 400000 steps keeping every 100th state (the kernel's own speed;
+  with a history, as the engine runs it: the flexible exponential takes its 20 us internal
+  step where that is checked safe);
 * ``engine``: calls of 1000 steps (one published block) keeping every state, the multistep
   history carried from call to call as the engine carries it (what the node and ``simulate``
   pay per sample: the exponential integrator then also expands every modal state to the 36
@@ -41,7 +43,8 @@ def candidate(name, integrator, model, op):
     def kernel():
         y = rest.copy()
         t = time.thread_time()
-        status, done = rotor.integrate(y, DT, STEPS, 0.0, op.speed, 0.0, system, out, 100)
+        status, done = rotor.integrate(y, DT, STEPS, 0.0, op.speed, 0.0, system, out, 100,
+                                       rotor.new_history())
         el = time.thread_time() - t
         assert status == 0, status
         return done / el

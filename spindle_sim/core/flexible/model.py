@@ -536,9 +536,10 @@ class FlexibleRotor(RotorModel):
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
                   history=None):
         if self.runs_exponential(system, dt):
-            # the longer step was checked at the system's own constant speed: not in a ramp
-            k = self.internal_step(system, dt)[0] if alpha == 0.0 and omega == system.speed \
-                else 1
+            # the longer step: in runs that carry a history (the engine's), at the system's own
+            # constant speed (where it was checked), not in a ramp
+            k = (self.internal_step(system, dt)[0] if history is not None and alpha == 0.0
+                 and omega == system.speed else 1)
             if nsteps % k:
                 k = 1
             return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
