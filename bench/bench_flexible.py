@@ -35,7 +35,7 @@ def candidate(name, integrator, model, op):
     rotor = rotor_model(name, model, integrator)
     system = rotor.build(model, op)
     rest = rotor.equilibrium(system)
-    system = rotor.prepare(system, rest)
+    system = rotor.prepare(system, rest, DT)
     out = np.empty((STEPS // 100, rotor.n_state))
     block = np.ones((BLOCK, rotor.n_state))
     rotor.integrate(rest.copy(), DT, 1000, 0.0, op.speed, 0.0, system, out, 100)   # load

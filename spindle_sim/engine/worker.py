@@ -137,8 +137,10 @@ class StiffnessWorker(threading.Thread):
             nat = self.rotor.natural_frequencies(system, rest)
             sub = self.rotor.substeps(system, rest, self.sample_period, MAX_SUBSTEPS)
             # the integrator's own preparation about the rest (the flexible rotor's modal
-            # transform at this speed and fit, and its internal step), off the real-time path
-            system = self.rotor.prepare(system, rest, self.sample_period / sub)
+            # transform at this speed and fit; for an exact build also its internal step: the
+            # steps of a ramp run at 10 us), off the real-time path
+            system = self.rotor.prepare(system, rest,
+                                        self.sample_period / sub if req.full else None)
             return Built(req, system, rest, nat, sub, self.rotor.supports(system),
                          seconds=time.perf_counter() - t0)
         except Exception as e:          # noqa: BLE001 - reported on /diagnostics; old system stays

@@ -51,8 +51,10 @@ unbalance planes) is such an input, and is integrated by the same 4th-order form
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
-rate (the tangent contact stiffness at the rest through the ring masses, and the modes), and
-the rotor falls back to RK4's step where the check refuses.
+rate (the tangent contact stiffness at the rest through the ring masses), and the rotor falls
+back to RK4 where the check refuses. :func:`dense_factor` chooses a longer internal step (2x,
+at most 20 us) with the method's own dense output in between (the same cubic integrated to a
+fraction of the step, :meth:`ModalForm.dense_args`) where its checks and a check run accept it.
 """
 
 from __future__ import annotations

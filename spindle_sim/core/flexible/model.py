@@ -522,16 +522,13 @@ class FlexibleRotor(RotorModel):
 
     def internal_step(self, system, dt: float) -> tuple[int, str]:
         """(k, why): the exponential integrator's internal step is k dt, its dense output in
-        between (k 1: why it is not longer). Decided by :meth:`prepare` with ``dt``, else here
-        from the static equilibrium."""
+        between (k 1: why it is not longer). Decided by :meth:`prepare` with ``dt`` (the retune
+        worker's exact builds), never on the integrating thread: undecided is 1."""
         m = self.modal(system) if self.integrator == 'exponential' else None
         if m is None or not self.dense:
             return 1, 'not the exponential integrator, or dense output off'
-        hit = m._coef.get(('dense-factor', dt))
-        if hit is None:
-            hit = expo.dense_factor(_with_tables(system), m,
-                                    self.equilibrium(_with_tables(system)), dt)
-        return hit
+        return m._coef.get(('dense-factor', dt), (1, f'not checked for the step {dt:g} s '
+                                                     '(prepare with dt decides)'))
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
                   history=None):
