@@ -60,6 +60,22 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
+def thread_seconds(pid: int) -> dict:
+    """{thread name: utime + stime, s} of every thread of a process (threads of the same name
+    summed), from /proc/<pid>/task/*/stat."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{tid}/stat') as f:
+                text = f.read()
+        except OSError:                     # the thread ended meanwhile
+            continue
+        name = text[text.index('(') + 1:text.rindex(')')]
+        fields = text.rsplit(')', 1)[1].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLK_TCK
+    return out
+
+
 class Probe:
     """Subscriber side: blocks with their arrival time, /clock, /diagnostics."""
 
@@ -128,17 +144,20 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
         probe.arrivals.clear()
         c0, w0, b0, p0 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
+        t0 = thread_seconds(proc.pid)
         a0, d0 = probe.diags[-1]
         while time.monotonic() < w0 + seconds:
             ex.spin_once(timeout_sec=0.05)
         c1, w1, b1, p1 = cpu_seconds(proc.pid), time.monotonic(), busy_seconds(), \
             time.process_time()
+        t1 = thread_seconds(proc.pid)
         a1, d1 = probe.diags[-1]
     out = dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0,
                overruns=int(d1['overruns']) - int(d0['overruns']),
                # simulated time between two /diagnostics messages over their arrival times
                rtf=(float(d1['sim_time_s']) - float(d0['sim_time_s'])) / (a1 - a0),
-               others=((b1 - b0) - (c1 - c0) - (p1 - p0)) / (w1 - w0), last=d1)
+               others=((b1 - b0) - (c1 - c0) - (p1 - p0)) / (w1 - w0), last=d1,
+               threads={k: (t1[k] - t0.get(k, 0.0)) / (w1 - w0) for k in t1})
     if displacement and 'pacing_anchor_monotonic_s' in d1:
         a_wall = float(d1['pacing_anchor_monotonic_s'])
         a_sim = float(d1['pacing_anchor_sim_s'])
@@ -146,6 +165,42 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
                         for arr, ns in probe.arrivals if ns * 1e-9 >= a_sim])
         out['latency'] = lat
     return out
+
+
+def run_bare(seconds: float, rotor):
+    """bench/bare_publisher.py (the node's messages, no simulation) in a subprocess, with the
+    same probe attached, measured as :func:`run` measures the node."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        filter(None, [str(ROOT), os.environ.get('PYTHONPATH')])))
+    cmd = [sys.executable, str(ROOT / 'bench' / 'bare_publisher.py')] + (
+        ['--rotor', rotor] if rotor else [])
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    node = rclpy.create_node('bench_probe_bare')
+    probe = Probe(node, True)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        line = proc.stdout.readline()
+        if not line.startswith('ready'):
+            raise SystemExit(f'bare publisher did not start: {line!r}')
+        end = time.monotonic() + 5.0                  # discovery
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        c0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        while time.monotonic() < w0 + seconds:
+            ex.spin_once(timeout_sec=0.05)
+        c1, w1 = cpu_seconds(proc.pid), time.monotonic()
+        got = len(probe.arrivals)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    return dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0, blocks=got)
 
 
 def main(argv=None) -> int:
@@ -157,6 +212,9 @@ def main(argv=None) -> int:
     p.add_argument('--rotor', action='append', choices=('lumped', 'flexible'),
                    help='rotor_model of the node (repeat for both, measured one after the '
                    "other in this run); default: the node's default")
+    p.add_argument('--bare', action='store_true',
+                   help='also measure bench/bare_publisher.py: the same messages at the same '
+                        'rates from a bare rclpy publisher, no simulation (the ROS floor)')
     args = p.parse_args(argv)
     rclpy.init()
     try:
@@ -165,6 +223,12 @@ def main(argv=None) -> int:
             paced = run(args, 1.0, args.seconds, displacement=True, extra=extra)
             fast = run(args, 0.0, args.fast_seconds, displacement=False, extra=extra)
             report(paced, fast, rotor or 'default')
+            if args.bare:
+                bare = run_bare(args.seconds, rotor)
+                print(f'  bare rclpy publisher of the same messages  {100 * bare["cpu"]:6.1f} % '
+                      f'of one core ({bare["blocks"]} blocks received over '
+                      f'{bare["wall"]:.0f} s); the node costs {paced["cpu"] / bare["cpu"]:.2f}x '
+                      f'that, {100 * (paced["cpu"] - bare["cpu"]):.1f} points above it')
     finally:
         rclpy.try_shutdown()
     return 0
@@ -189,6 +253,9 @@ def report(paced, fast, rotor):
     print(f'  real-time factor at real_time_factor 0     {fast["rtf"]:6.1f}   (target >= 30: '
           f'{"ok" if ok_rtf else "MISSED"}; {fast["cpu"] * 100:.0f} % CPU, publishing every '
           f'topic, over {fast["wall"]:.0f} s)')
+    busy = sorted(((v, k) for k, v in paced['threads'].items() if v >= 0.0005), reverse=True)
+    print('  per thread at real_time_factor 1: ' + ', '.join(f'{k} {100 * v:.1f} %'
+                                                          for v, k in busy))
     print(f'  other processes on the machine used {paced["others"]:.2f} / {fast["others"]:.2f} '
           'cores during the two runs (the probe in this process not counted)')
 

@@ -12,9 +12,12 @@ node's first start reaches its first block in seconds:
   ``simulate --out`` all run: a recording, an analysis and a speed ramp with retunes;
 * the sweeps (``analysis.sweep``/``dynamics.run_cases``: ``bifurcation``, ``fitmap``,
   ``poincare``) and the fit-design 1X tails;
+* the flexible rotor's kernels outside the engine: its Poincare runs (``fig22``, ``calibrate``,
+  flexible sweeps) and its blocks, with the exponential integrator (its default) and RK4;
 
-The vibrometer model (``core/vibrometer.py``) is numpy/scipy, nothing to compile. The same
-kernel with other argument types would compile again, so every call here goes through the
+The vibrometer model (``core/vibrometer.py``) runs its chain fused in one compiled pass from its
+second block on (``warm_core`` runs two). The same kernel with other argument types would
+compile again, so every call here goes through the
 public entry points with the argument types their callers use.
 """
 
@@ -38,6 +41,13 @@ def warm_core(model, op) -> None:
     y_eq = dyn.static_equilibrium(system)             # rhs_exact_at, support_force
     dyn.natural_frequencies(system, y_eq)
     dyn.simulate(system, 0.002)                       # rk4_block
+    import numpy as np
+
+    from .core.vibrometer import Vibrometer, VibrometerConfig
+    vib = Vibrometer(VibrometerConfig())
+    t = np.arange(1000) * 1e-5
+    for _ in range(2):                                # the second block: the fused chain
+        vib.process(1e-6 * np.sin(1e3 * t), 1e-6 * np.cos(1e3 * t), 1e3 * t)
 
 
 def warm_engine(model) -> None:
@@ -63,6 +73,19 @@ def warm_sweeps(model) -> None:
                    Settings(n_rev=22, n_skip=2, tail_revs=1, samples_per_rev=16))
 
 
+def warm_flexible(model, op) -> None:
+    """The flexible rotor's Poincare runs and blocks, exponential and RK4 (the engine warms
+    the exponential block as the node runs it)."""
+    from .core.rotor import rotor_model
+    for integrator in ('exponential', 'rk4'):
+        rotor = rotor_model('flexible', model, integrator)
+        system = rotor.build(model, op)
+        rest = rotor.equilibrium(system)
+        system = rotor.prepare(system, rest)
+        rotor.run_cases([system], [rest], 3, 1, 1e-5, threads=1)
+        rotor.simulate(system, 0.001, 1e-5)
+
+
 def warm() -> list[str]:
     """Run every path; returns the names of those run."""
     from .core.params import load_model, validate_inputs
@@ -71,7 +94,8 @@ def warm() -> list[str]:
     done = []
     for name, run in (('core', lambda: warm_core(model, op)),
                       ('engine (node, simulate, recorder)', lambda: warm_engine(model)),
-                      ('sweeps', lambda: warm_sweeps(model))):
+                      ('sweeps', lambda: warm_sweeps(model)),
+                      ('flexible rotor', lambda: warm_flexible(model, op))):
         run()
         done.append(name)
     return done

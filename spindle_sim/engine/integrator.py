@@ -12,6 +12,10 @@ Every change takes effect at a block boundary:
   would put them 26 um into it);
 * the unbalance acts at once (a force, no geometry).
 
+A multistep integrator (the flexible rotor's exponential Adams) keeps its history in
+``self.history`` from one segment to the next; it starts again by itself wherever the system, the
+state or the speed do not continue the previous segment (a retune, a reset, a perturbation).
+
 Retunes are built by a worker thread when paced (``sync=False``: the loop never waits) and in
 line when running as fast as possible (``sync=True``: deterministic, what the headless paths and
 ``real_time_factor`` 0 use). A run that diverges anyway is reported, reset to the static
@@ -31,12 +35,27 @@ from ..core.params import RPM
 from . import settings as S
 from .worker import BuildRequest, Built, StiffnessWorker
 
+# blocks integrated and measured together at real_time_factor 0 (here, not in simulation.py,
+# so that the headless analysis does not import the message encoders)
+CHUNK_BLOCKS = 8
 RETUNE_RPM = 50.0              # during a speed ramp, a new system every this many rpm
 # the most a ramped parameter changes per rebuild (edge units)
 # (temperature_scale 0 to 3 moves the effective clearances by ~0.5-1.3 um at these speeds)
 RAMP_STEP = {'clearance_um': 0.5, 'interference_um': 2.0, 'preload_n': 250.0,
              'temperature_scale': 0.15}
 RAMPED = tuple(RAMP_STEP)
+
+
+def os_thread_name(name: str) -> None:
+    """Name the calling thread for the operating system too (Linux: /proc/<pid>/task/*/comm,
+    15 characters; what ``top -H`` and ``bench_node``'s per-thread CPU show); elsewhere
+    nothing."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)          # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
 
 
 @dataclass
@@ -74,6 +93,7 @@ class Integrator:
         self.applied = {k: v[k] for k in RAMPED}     # what the current system was built with
         self.omega = self.omega_target = v['speed_rpm'] * RPM
         self.accel = v['spindle_acceleration_rpm_s'] * RPM
+        self.history = rotor.new_history()      # the multistep integrator's, None for RK4
         first = self.worker.build(BuildRequest(dict(v), self.omega, True, None))
         if first.error:
             raise ValueError(first.error)
@@ -283,7 +303,7 @@ class Integrator:
         rotor = self.rotor
         # (the kernels take the shaft's angle: the model puts the unbalance phu ahead of it)
         status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega,
-                                        alpha, self.system, out, sub)
+                                        alpha, self.system, out, sub, self.history)
         if status == 0:
             return None
         good = rotor.good_rows(steps, sub)
@@ -299,11 +319,13 @@ class Integrator:
             t0 = good / self.fs
             ph = self.phase + self.omega * t0 + 0.5 * alpha * t0 * t0
             status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
-                                        self.omega + alpha * t0, alpha, self.system, rest, sub)
+                                        self.omega + alpha * t0, alpha, self.system, rest, sub,
+                                        self.history)
             if status != 0:
                 self.y[:] = self.rest
                 rest[:] = self.y
         return str(err)
 
 
-__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM']
+__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM', 'CHUNK_BLOCKS',
+           'os_thread_name']

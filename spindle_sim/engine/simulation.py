@@ -36,10 +36,9 @@ from ..interface import STATE_JOINTS
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
 from .diagnostics import DiagnosticsReporter
-from .integrator import Integrator
+from .integrator import CHUNK_BLOCKS, Integrator, os_thread_name
 from .measurement import Measurement
 
-CHUNK_BLOCKS = 8               # blocks integrated and measured together at real_time_factor 0
 CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chunks later)
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
@@ -62,7 +61,8 @@ class Simulation:
     def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
         self.sink = sink
         self.log = log
-        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
+        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model,
+                                 values.get('integrator', 'auto'))
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
         self.integ = Integrator(values, model, self.rotor, log,
@@ -225,6 +225,7 @@ class Simulation:
         return run
 
     def _integrate_loop(self) -> None:
+        os_thread_name('spindle.integr')
         integ = self.integ
         while not self._stop.is_set():
             paced = integ.values['real_time_factor'] > 0
@@ -238,6 +239,7 @@ class Simulation:
                     continue
 
     def _publish_loop(self) -> None:
+        os_thread_name('spindle.publish')
         while not self._stop.is_set():
             try:
                 blk = self._chunks.get(timeout=0.1)

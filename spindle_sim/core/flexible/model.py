@@ -32,8 +32,10 @@ directly (every station is a coordinate, exact at every operating point).
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import math
+import threading
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -45,6 +47,7 @@ from ..clearance import TABLE_REACH, contact_law, support_force, support_table, 
 from ..dynamics import DIVERGENCE_LIMIT, STATUS_NAN, STEP_SAFETY
 from ..rotor import RotorModel, register
 from ..stiffness import SIDES, support_stiffness
+from . import exponential as expo
 from . import fe
 from . import kernels as kr
 from .geometry import Geometry, build_fe, load_geometry
@@ -108,6 +111,9 @@ class FlexSystem:
     cutoff_hz: float = 0.0
     n_modes: int = 0              # shaft modes kept (below the cutoff)
     n_corrections: int = 0        # static-correction vectors
+    # the exponential integrator's modal form (:func:`.exponential.modal_form`) about the rest
+    # state, made by FlexibleRotor.prepare; None: not made yet; a str: refused (why), RK4 runs
+    modal: object = None
 
     @property
     def n(self) -> int:
@@ -410,13 +416,42 @@ class FlexibleRotor(RotorModel):
     the configured one)."""
 
     name = 'flexible'
+    integrators = ('exponential', 'rk4')
+    integrator = 'exponential'
 
-    def __init__(self, geometry: Geometry | None = None, model=None):
+    def __init__(self, geometry: Geometry | None = None, model=None,
+                 integrator: str = 'exponential', dense: bool = True):
+        self.use_integrator(integrator)
+        self.dense = dense          # the exponential integrator's longer step where it is safe
+        self._modal = collections.OrderedDict()      # id(system) -> (system, modal form)
+        self._modal_lock = threading.Lock()
         self.geometry = geometry or _default_geometry()
         self.stations = tuple(self.geometry.stations)
-        n, self.n_modes = _nominal_size(self.geometry, model)
-        names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
-        self.dof_names = names + tuple(f'q{i}' for i in range(len(names), n - 4)) + RING_NAMES
+        self._size_model = model
+        self._size = None
+        self._dof_names = None
+
+    def _nominal(self) -> tuple[int, int]:
+        """(coordinates, shaft modes kept) at the nominal point; counted (a reduction) on first
+        use, not by the constructor: checking a station name needs no reduction."""
+        if self._size is None:
+            self._size = _nominal_size(self.geometry, self._size_model)
+        return self._size
+
+    @property
+    def n_modes(self) -> int:
+        """The shaft modes kept at every operating point (the basis size is fixed)."""
+        return self._nominal()[1]
+
+    @property
+    def dof_names(self) -> tuple:
+        """The coordinates' names (made once, on first use)."""
+        if self._dof_names is None:
+            n = self._nominal()[0]
+            names = tuple(f'{a}_{st}' for st in self.stations for a in 'xy')
+            self._dof_names = (names + tuple(f'q{i}' for i in range(len(names), n - 4))
+                               + RING_NAMES)
+        return self._dof_names
 
     # -- building -------------------------------------------------------------------------
     def _supports(self, model, op, inner):
@@ -488,13 +523,80 @@ class FlexibleRotor(RotorModel):
         return most
 
     # -- running -------------------------------------------------------------------------------
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+    def prepare(self, system, rest, dt: float | None = None) -> FlexSystem:
+        """``system`` with its modal form about ``rest`` when the exponential integrator runs
+        (a form that cannot be made is kept as the reason: that system runs RK4); with ``dt``
+        also the choice of its internal step (:func:`.exponential.dense_factor`)."""
+        if self.integrator != 'exponential':
+            return system
+        if system.modal is None:
+            try:
+                modal = expo.modal_form(system, rest)
+            except (ValueError, np.linalg.LinAlgError) as e:
+                modal = f'exponential integrator refused: {e}'
+            system = replace(system, modal=modal)
+        if dt is not None and self.dense and isinstance(system.modal, expo.ModalForm) and \
+                expo.step_allowed(system.modal, dt):
+            expo.dense_factor(_with_tables(system), system.modal, rest, dt)
+        return system
+
+    def modal(self, system):
+        """The modal form the exponential integrator uses for ``system`` (made about its static
+        equilibrium if :meth:`prepare` did not), or None where it is refused (RK4 runs)."""
+        m = system.modal
+        if m is None:
+            with self._modal_lock:
+                hit = self._modal.get(id(system))
+            if hit is not None and hit[0] is system:
+                m = hit[1]
+            else:
+                m = self.prepare(system, self.equilibrium(_with_tables(system))).modal
+                with self._modal_lock:
+                    self._modal[id(system)] = (system, m)
+                    while len(self._modal) > 16:
+                        self._modal.popitem(last=False)
+        return m if isinstance(m, expo.ModalForm) else None
+
+    def runs_exponential(self, system, dt: float) -> bool:
+        """Whether a step ``dt`` on ``system`` runs the exponential integrator (else RK4)."""
+        if self.integrator != 'exponential':
+            return False
+        m = self.modal(system)
+        return m is not None and expo.step_allowed(m, dt)
+
+    def new_history(self):
+        return expo.History() if self.integrator == 'exponential' else None
+
+    def internal_step(self, system, dt: float) -> tuple[int, str]:
+        """(k, why): the exponential integrator's internal step is k dt, its dense output in
+        between (k 1: why it is not longer). Decided by :meth:`prepare` with ``dt`` (the retune
+        worker's exact builds), never on the integrating thread: undecided is 1."""
+        m = self.modal(system) if self.integrator == 'exponential' else None
+        if m is None or not self.dense:
+            return 1, 'not the exponential integrator, or dense output off'
+        return m._coef.get(('dense-factor', dt), (1, f'not checked for the step {dt:g} s '
+                                                     '(prepare with dt decides)'))
+
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
+                  history=None):
+        if self.runs_exponential(system, dt):
+            # the longer step: in runs that carry a history (the engine's), at the system's own
+            # constant speed (where it was checked), not in a ramp
+            k = (self.internal_step(system, dt)[0] if history is not None and alpha == 0.0
+                 and omega == system.speed else 1)
+            if nsteps % k:
+                k = 1
+            return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
+                                  self.modal(system), out, stride, history, k)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
     def integrator_cached(self) -> bool | None:
         from ..rotor import kernel_cached
-        return kernel_cached(kr.rk4_block)
+        kernels = (kr.rk4_block,) + ((expo.exp_block,) if self.integrator == 'exponential'
+                                     else ())
+        found = [kernel_cached(k) for k in kernels]
+        return None if None in found else all(found)
 
     def good_rows(self, steps: int, stride: int) -> int:
         return ((steps - 1) // kr.CHECK) * kr.CHECK // stride
@@ -520,8 +622,12 @@ class FlexibleRotor(RotorModel):
         def one(i):
             s = _with_tables(systems[i])
             y = np.array(starts[i], dtype=float)
-            st, done = kr.poincare_run(y, dt, s.speed, 0.0, n_rev, n_skip, *s.kernel_args,
+            if self.runs_exponential(s, dt):
+                st, done = expo.poincare(y, dt, s.speed, 0.0, n_rev, n_skip, s, self.modal(s),
                                        sections[i], extrema[i])
+            else:
+                st, done = kr.poincare_run(y, dt, s.speed, 0.0, n_rev, n_skip, *s.kernel_args,
+                                           sections[i], extrema[i])
             status[i], steps[i] = st, done
             if st != 0:
                 sections[i][:] = np.nan
