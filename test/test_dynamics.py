@@ -253,12 +253,14 @@ def test_unbalance_phase_is_the_models(rotor_name, model):
 
 def test_flexible_rotor_is_sized_for_the_model_it_runs(model):
     """The flexible rotor counts its modes for the model it is made for: with a light preload
-    one more pair of modes falls under cutoff_hz, which a rotor sized for the configured model
-    refuses, and the one made for this model takes (the node and headless runs pass theirs)."""
+    one more pair of modes falls under cutoff_hz, which the one made for this model keeps (the
+    node and headless runs pass theirs); a rotor sized for the configured model keeps its own
+    count at every operating point, this one included (issue 19: a retune never changes the
+    system's size)."""
     from spindle_sim.core.rotor import rotor_model
     light = replace(model, preload=22.5)
     op = validate_inputs(10000, 4, 10)
-    with pytest.raises(ValueError, match='cutoff'):
-        rotor_model('flexible').build(light, op)
+    nominal = rotor_model('flexible')
+    assert nominal.build(light, op).n == nominal.n_dof
     rotor = rotor_model('flexible', light)
     assert rotor.build(light, op).n == rotor.n_dof > rotor_model('flexible').n_dof

@@ -278,7 +278,7 @@ def rattling_bound(model: SpindleModel, op) -> float:
 
     from ..core.clearance import TABLE_REACH, contact_law, effective_clearance, support_force
     w = op.speed
-    if w <= 0.0:
+    if not w * w > 0.0:                 # standstill (or a speed whose square underflows)
         return math.inf
     k, n, gc, hc, nb, series = contact_law(model)
     bound = math.inf
