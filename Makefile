@@ -22,7 +22,7 @@ $(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
 	$(PY) -m spindle_sim.warmup
 	touch $@
 
-# make run records every published topic to out/recordings/ (about 2.4 MB per simulated second);
+# make run records every published topic to out/recordings/ (about 3.7 MB per simulated second);
 # make run RECORD= runs without recording.
 RECORD ?= out/recordings/
 run: setup
