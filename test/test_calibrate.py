@@ -113,8 +113,10 @@ def test_a_non_identifiable_request_is_reported_not_given_a_confident_number(rec
 def test_a_table_of_measured_values_calibrates_too(records, capsys, tmp_path):
     """The same truth given as a table of 1X / 2X amplitudes per speed and direction."""
     d, paths = records
+    # the loss factor held at the records' (0.02): with the packaged 0.01 the model does not
+    # fit them (reduced chi-square 10.5, limit 3.47: exit 3)
     code, s, err = _run(capsys, *[paths[n] for n in FIT_SPEEDS], '--fit', 'unbalance_gmm',
-                        '--output', tmp_path / 'a')
+                        '--initial', 'damping_loss_factor=0.02', '--output', tmp_path / 'a')
     assert code == 0, err
     rows = {}
     for r in s['residuals']:
@@ -124,7 +126,8 @@ def test_a_table_of_measured_values_calibrates_too(records, capsys, tmp_path):
     table.write_text('speed_rpm,' + ','.join(cols) + '\n' + ''.join(
         f'{n:g},' + ','.join(f'{v[c]:.6g}' for c in cols) + '\n' for n, v in rows.items()))
     code, t, err = _run(capsys, table, '--fit', 'unbalance_gmm', '--clearance-um', '4',
-                        '--interference-um', '10', '--output', tmp_path / 'b')
+                        '--interference-um', '10', '--initial', 'damping_loss_factor=0.02',
+                        '--output', tmp_path / 'b')
     assert code == 0, err
     assert t['fitted']['unbalance_gmm']['value'] == pytest.approx(
         s['fitted']['unbalance_gmm']['value'], rel=1e-3)
@@ -170,14 +173,15 @@ def test_on_a_dask_cluster_the_same_fit(records, capsys, tmp_path):
     distributed = pytest.importorskip('distributed')
     _, paths = records
     files = [paths[n] for n in FIT_SPEEDS]
-    code, local, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--output',
-                            tmp_path / 'local')
+    code, local, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--initial',
+                            'damping_loss_factor=0.02', '--output', tmp_path / 'local')
     assert code == 0, err
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host='127.0.0.1', dashboard_address=None,
                                   worker_dashboard_address=None, silence_logs=40) as cluster:
-        code, remote, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--output',
-                                 tmp_path / 'dask', '--scheduler', cluster.scheduler_address)
+        code, remote, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--initial',
+                                 'damping_loss_factor=0.02', '--output', tmp_path / 'dask',
+                                 '--scheduler', cluster.scheduler_address)
     assert code == 0, err
     assert remote['fitted']['unbalance_gmm']['value'] == pytest.approx(
         local['fitted']['unbalance_gmm']['value'], rel=1e-9)

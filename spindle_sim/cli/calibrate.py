@@ -495,7 +495,7 @@ def _lines(s) -> list:
         elif ci:
             tail = f'  (95 %: {ci[0]:.6g} to {ci[1]:.6g})'
         elif s['verdict'] == 'exact' and v.get('determined', True):
-            tail = '  (fitted exactly: no interval)'
+            tail = '  NOT IDENTIFIABLE beyond an exact fit (no interval)'
         elif not v['identifiable']:
             tail = '  NOT IDENTIFIABLE'
         else:
