@@ -17,7 +17,7 @@ defaults with the default (flexible) rotor, 5000 and 6000 rpm held out. Printed:
 errors (amplitudes in %, 1X phases in deg); then the same with 1 worker thread instead of 2 and
 with all 5 speeds fitted (none held out), as ratios to the first run.
 
-    .venv/bin/python bench/bench_calibrate.py
+    .venv/bin/python bench/bench_calibrate.py [--fits-only]
 """
 
 import contextlib
