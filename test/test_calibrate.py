@@ -13,6 +13,7 @@ from spindle_sim.core.params import GMM, config_dir, load_model
 TRUTH = {'unbalance_gmm': 35.0, 'unbalance_phase_deg': 40.0, 'damping_loss_factor': 0.02}
 FIT_SPEEDS = (4000, 7500, 9000)
 HOLDOUT_SPEEDS = (5000, 6000)
+HELD = ('--initial', 'damping_loss_factor=0.02', '--initial', 'unbalance_phase_deg=40')
 
 
 @pytest.fixture(scope='module')
@@ -113,10 +114,11 @@ def test_a_non_identifiable_request_is_reported_not_given_a_confident_number(rec
 def test_a_table_of_measured_values_calibrates_too(records, capsys, tmp_path):
     """The same truth given as a table of 1X / 2X amplitudes per speed and direction."""
     d, paths = records
-    # the loss factor held at the records' (0.02): with the packaged 0.01 the model does not
-    # fit them (reduced chi-square 10.5, limit 3.47: exit 3)
+    # the loss factor and the angle held at the records' (0.02, 40 deg; the angle sets how the
+    # unbalance response adds to the probe track's phase-locked runout): with the packaged
+    # 0.01 and 0 deg the model does not fit them (reduced chi-square 10.5, limit 3.47: exit 3)
     code, s, err = _run(capsys, *[paths[n] for n in FIT_SPEEDS], '--fit', 'unbalance_gmm',
-                        '--initial', 'damping_loss_factor=0.02', '--output', tmp_path / 'a')
+                        *HELD, '--output', tmp_path / 'a')
     assert code == 0, err
     rows = {}
     for r in s['residuals']:
@@ -126,8 +128,7 @@ def test_a_table_of_measured_values_calibrates_too(records, capsys, tmp_path):
     table.write_text('speed_rpm,' + ','.join(cols) + '\n' + ''.join(
         f'{n:g},' + ','.join(f'{v[c]:.6g}' for c in cols) + '\n' for n, v in rows.items()))
     code, t, err = _run(capsys, table, '--fit', 'unbalance_gmm', '--clearance-um', '4',
-                        '--interference-um', '10', '--initial', 'damping_loss_factor=0.02',
-                        '--output', tmp_path / 'b')
+                        '--interference-um', '10', *HELD, '--output', tmp_path / 'b')
     assert code == 0, err
     assert t['fitted']['unbalance_gmm']['value'] == pytest.approx(
         s['fitted']['unbalance_gmm']['value'], rel=1e-3)
@@ -174,13 +175,15 @@ def test_on_a_dask_cluster_the_same_fit(records, capsys, tmp_path):
     _, paths = records
     files = [paths[n] for n in FIT_SPEEDS]
     code, local, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--initial',
-                            'damping_loss_factor=0.02', '--output', tmp_path / 'local')
+                            'damping_loss_factor=0.02', '--initial', 'unbalance_phase_deg=40',
+                            '--output', tmp_path / 'local')
     assert code == 0, err
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host='127.0.0.1', dashboard_address=None,
                                   worker_dashboard_address=None, silence_logs=40) as cluster:
         code, remote, err = _run(capsys, *files, '--fit', 'unbalance_gmm', '--initial',
-                                 'damping_loss_factor=0.02', '--output', tmp_path / 'dask',
+                                 'damping_loss_factor=0.02', '--initial',
+                                 'unbalance_phase_deg=40', '--output', tmp_path / 'dask',
                                  '--scheduler', cluster.scheduler_address)
     assert code == 0, err
     assert remote['fitted']['unbalance_gmm']['value'] == pytest.approx(
