@@ -370,10 +370,12 @@ class Simulator:
 
 
 def _features_safe(sim, model, vib, target):
+    """A worker's task: the features, or the refusal / divergence as a plain ValueError (what
+    comes back must unpickle: the model's own exception classes take more arguments)."""
     try:
         return _features_task(sim, model, vib, target)
     except ValueError as e:
-        return e
+        return ValueError(' '.join(str(e).split()))
 
 
 def _features_task(sim: Simulator, model, vib, target: Target) -> dict:
