@@ -19,7 +19,7 @@ with all 5 speeds fitted (none held out), and the first case again with ``--inte
 (the flexible rotor's integrator before the exponential one: before / after), as ratios to the
 first run.
 
-    .venv/bin/python bench/bench_calibrate.py
+    .venv/bin/python bench/bench_calibrate.py [--fits-only]
 """
 
 import contextlib
