@@ -277,6 +277,7 @@ class SweepResult:
     rotor_model: str = 'lumped'
     probe_station: str = 'rotor_centre'
     probe_index: int = 0      # coordinate of the probe's x (its y is the next)
+    means: np.ndarray | None = None   # (S, n_dof) mean of each position over the same samples
 
     def max_amplitude(self, dof: str = 'y') -> np.ndarray:
         """Largest |displacement| from the bore centre per case (the paper's Figs. 17-19);
@@ -287,6 +288,16 @@ class SweepResult:
     def peak_to_peak(self, dof: str = 'y') -> np.ndarray:
         j = _probe_column(self.dof_names, self.probe_index, dof)
         return self.extrema[:, 1, j] - self.extrema[:, 0, j]
+
+    def zero_peak(self, dof: str = 'y') -> np.ndarray:
+        """0-peak about the mean per case, max(max - mean, mean - min), as a vibrometer (which
+        has no absolute zero) reads it; ``dof`` as :meth:`max_amplitude`."""
+        if self.means is None:
+            raise ValueError('this sweep result carries no means (made without them): no '
+                             '0-peak amplitude')
+        j = _probe_column(self.dof_names, self.probe_index, dof)
+        mean = self.means[:, j]
+        return np.maximum(self.extrema[:, 1, j] - mean, mean - self.extrema[:, 0, j])
 
 
 def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
@@ -322,6 +333,8 @@ def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
             progress(min(a + chunk, len(ops)))
     sections = np.concatenate([p[0] for p in parts])
     extrema = np.concatenate([p[1] for p in parts])
+    means = extrema[:, 2] if extrema.shape[1] > 2 else None      # (min, max, mean rows)
+    extrema = extrema[:, :2]
     status = np.concatenate([p[2] for p in parts])
     motions = []
     for i in range(len(ops)):
@@ -333,7 +346,8 @@ def sweep(model: SpindleModel, ops, n_rev: int = 300, n_skip: int = 200,
         motions.append(classify(np.column_stack([pos, rotor.probe_velocity(
             sections[i], station) / ops[i].speed]), size))
     return SweepResult(ops, sections, extrema, tuple(motions), status, start, n_rev, n_skip,
-                       rotor.dof_names, rotor.name, station, rotor.probe_index(station))
+                       rotor.dof_names, rotor.name, station, rotor.probe_index(station),
+                       means)
 
 
 def bifurcation(model: SpindleModel, op: OperatingPoint, speeds_rpm, **kw) -> SweepResult:

@@ -374,7 +374,9 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
 
     ``section[k]`` gets the state interpolated (cubic Hermite) at angle phase0 + 2 pi (n_skip +
     k + 1), for revolutions after the first ``n_skip``; ``extrema`` (2, 6) the min and max of
-    each position over those revolutions. Returns (status, steps_done).
+    each position over those revolutions, and when it has a third row, the mean of each over
+    the same samples (a running sum; the motion is the same either way). Returns (status,
+    steps_done).
     """
     y = _tup(y_arr)
     period = 2.0 * math.pi / omega
@@ -382,6 +384,8 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
     inf = math.inf
     lo = (inf, inf, inf, inf, inf, inf)
     hi = (-inf, -inf, -inf, -inf, -inf, -inf)
+    sm = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    count = 0
     ch, sh = _small_rotation(0.5 * omega * dt)
     cf, sf = _small_rotation(omega * dt)
     c0 = 1.0
@@ -410,6 +414,9 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
                   min(lo[4], y[4]), min(lo[5], y[5]))
             hi = (max(hi[0], y[0]), max(hi[1], y[1]), max(hi[2], y[2]), max(hi[3], y[3]),
                   max(hi[4], y[4]), max(hi[5], y[5]))
+            sm = (sm[0] + y[0], sm[1] + y[1], sm[2] + y[2], sm[3] + y[3], sm[4] + y[4],
+                  sm[5] + y[5])
+            count += 1
         t_new = t + dt
         while rev < n_rev and (rev + 1) * period <= t_new:
             if rev >= n_skip:
@@ -433,6 +440,8 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
     for j in range(NDOF):
         extrema[0, j] = lo[j]
         extrema[1, j] = hi[j]
+        if extrema.shape[0] > 2:
+            extrema[2, j] = sm[j] / count if count > 0 else math.nan
     return st, min(i + 1, total)
 
 
@@ -726,7 +735,8 @@ def balance(costs, n_groups: int) -> np.ndarray:
 def run_cases(systems, starts, n_rev: int, n_skip: int, dt: float = 1e-5, threads=None):
     """Poincare sections and position extrema of many (system, start) cases, on all cores.
 
-    Returns (sections (S, n_rev - n_skip, 12), extrema (S, 2, 6), status (S,), steps (S,)).
+    Returns (sections (S, n_rev - n_skip, 12), extrema (S, 3, 6): min, max and mean of each
+    position over the same samples, status (S,), steps (S,)).
     Work is balanced by cost (integration steps ~ n_rev / speed, plus the table fill), each
     thread taking one group of cases of about equal cost.
     """
@@ -740,7 +750,7 @@ def run_cases(systems, starts, n_rev: int, n_skip: int, dt: float = 1e-5, thread
     y0 = np.stack(starts).astype(float)
     dts = np.full(S, float(dt))
     sections = np.zeros((S, n_rev - n_skip, NSTATE))
-    extrema = np.zeros((S, 2, NDOF))
+    extrema = np.zeros((S, 3, NDOF))
     status = np.zeros(S, dtype=np.int64)
     steps = np.zeros(S, dtype=np.int64)
     cells = np.array([[table_layout(s.get('cs_L'))[1], table_layout(s.get('cs_R'))[1]]

@@ -139,7 +139,8 @@ class RotorModel(abc.ABC):
 
     @abc.abstractmethod
     def run_cases(self, systems, starts, n_rev: int, n_skip: int, dt: float, threads=None):
-        """(sections (S, K, n_state), extrema (S, 2, n_dof), status (S,), steps (S,))."""
+        """(sections (S, K, n_state), extrema (S, 3, n_dof): min, max and mean of each position
+        over the same samples, status (S,), steps (S,))."""
 
     def simulate(self, system, duration: float, dt: float, start='equilibrium',
                  phase0: float = 0.0, stride: int = 1):

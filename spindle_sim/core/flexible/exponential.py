@@ -562,7 +562,8 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
     """:func:`.kernels.poincare_run` with the exponential Adams steps: ``n_rev`` revolutions
     at constant speed, the state at every revolution after ``n_skip`` into ``section`` (cubic
     Hermite between steps, the derivative lambda q + N in modal coordinates), each position's
-    min / max into ``extrema`` (2, n)."""
+    min / max into ``extrema`` (2, n), and when it has a third row the mean of each over the
+    same samples (the motion is the same)."""
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     lam = mf[MF_LAM]
@@ -589,6 +590,8 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
     for j in range(n):
         extrema[0, j] = math.inf
         extrema[1, j] = -math.inf
+    sm = np.zeros(n)
+    count = 0
     period = 2.0 * math.pi / omega
     total = int(math.ceil(n_rev * period / dt)) + 1
     cf, sf = _small_rotation(omega * dt)
@@ -632,6 +635,8 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
             for j in range(n):
                 extrema[0, j] = min(extrema[0, j], y[j])
                 extrema[1, j] = max(extrema[1, j], y[j])
+                sm[j] += y[j]
+            count += 1
         while rev < n_rev and (rev + 1) * period <= t1:
             if rev >= n_skip:
                 # derivatives at both ends: y' = Re(Y (lambda q + N + gravity))
@@ -659,6 +664,9 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
             rev += 1
         if rev >= n_rev:
             break
+    if extrema.shape[0] > 2:
+        for j in range(n):
+            extrema[2, j] = sm[j] / count if count > 0 else math.nan
     return kr._status(y, p, n), min(i + 1, total)
 
 

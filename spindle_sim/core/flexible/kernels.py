@@ -180,7 +180,8 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
 def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
                  section, extrema):
     """``n_rev`` revolutions at constant speed; the state at every revolution after ``n_skip``
-    into ``section`` (cubic Hermite), each position's min / max into ``extrema`` (2, n)."""
+    into ``section`` (cubic Hermite), each position's min / max into ``extrema`` (2, n), and
+    when it has a third row the mean of each over the same samples (the motion is the same)."""
     m = y.shape[0]
     n = m // 2
     k1 = np.empty(m)
@@ -196,6 +197,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
     for j in range(n):
         extrema[0, j] = math.inf
         extrema[1, j] = -math.inf
+    sm = np.zeros(n)
+    count = 0
     period = 2.0 * math.pi / omega
     total = int(math.ceil(n_rev * period / dt)) + 1
     ch, sh = _small_rotation(0.5 * omega * dt)
@@ -227,6 +230,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
             for j in range(n):
                 extrema[0, j] = min(extrema[0, j], y[j])
                 extrema[1, j] = max(extrema[1, j], y[j])
+                sm[j] += y[j]
+            count += 1
         t_new = t + dt
         while rev < n_rev and (rev + 1) * period <= t_new:
             if rev >= n_skip:
@@ -245,6 +250,9 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
             rev += 1
         if rev >= n_rev:
             break
+    if extrema.shape[0] > 2:
+        for j in range(n):
+            extrema[2, j] = sm[j] / count if count > 0 else math.nan
     return _status(y, p, n), min(i + 1, total)
 
 

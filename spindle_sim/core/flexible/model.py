@@ -613,7 +613,7 @@ class FlexibleRotor(RotorModel):
         S = len(systems)
         n = len(self.dof_names)
         sections = np.zeros((S, n_rev - n_skip, 2 * n))
-        extrema = np.zeros((S, 2, n))
+        extrema = np.zeros((S, 3, n))          # min, max, mean of each position
         status = np.zeros(S, dtype=np.int64)
         steps = np.zeros(S, dtype=np.int64)
         if any(s.speed <= 0 for s in systems):
