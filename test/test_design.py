@@ -250,7 +250,8 @@ def test_rows_round_trip_exactly():
     row = {'speed_rpm': 1000.0, 'clearance_um': 0.1, 'interference_um': 2.0,
            'motion': 'diverged', 'period': None, 'unsure': True, 'status': 2,
            'max_abs_x_um': math.nan, 'max_abs_y_um': 1 / 3, 'p2p_x_um': 1e-300,
-           'p2p_y_um': 0.0, 'amp_1x_x_um': math.nan, 'amp_1x_y_um': 2.5, 'tail_revs': 0}
+           'p2p_y_um': 0.0, 'zero_peak_x_um': math.nan, 'zero_peak_y_um': 0.5,
+           'amp_1x_x_um': math.nan, 'amp_1x_y_um': 2.5, 'tail_revs': 0}
     back = read_rows(rows_to_csv([row]))[0]
     assert rows_to_csv([back]) == rows_to_csv([row])
     assert back['max_abs_y_um'] == 1 / 3 and back['period'] is None and back['unsure'] is True
@@ -268,7 +269,8 @@ def synthetic(f, diverge=None):
                      'motion': 'diverged' if bad else 'period-1', 'period': None if bad else 1,
                      'unsure': False, 'status': 2 if bad else 0,
                      'max_abs_x_um': math.nan if bad else a, 'max_abs_y_um': a + c,
-                     'p2p_x_um': a, 'p2p_y_um': a, 'amp_1x_x_um': a, 'amp_1x_y_um': a,
+                     'p2p_x_um': a, 'p2p_y_um': a, 'zero_peak_x_um': a / 2,
+                     'zero_peak_y_um': a / 2, 'amp_1x_x_um': a, 'amp_1x_y_um': a,
                      'tail_revs': 8})
     return rc.build_maps(g, rows)
 

@@ -297,10 +297,12 @@ def cmd_orbit(args) -> int:
 
 def _sweep_json(result, extra=None):
     """One row per case; max_abs / p2p at the probe (x, y), and for the lumped model also under
-    their coordinate names (x_r, y_r) as before."""
+    their coordinate names (x_r, y_r) as before; zero_peak (0-peak about the mean) at the
+    probe."""
     rows = []
     names = result.dof_names[result.probe_index:result.probe_index + 2]
     size = {a: (result.max_amplitude(a), result.peak_to_peak(a)) for a in 'xy'}
+    zero_peak = {a: result.zero_peak(a) for a in 'xy'}
     for i, op in enumerate(result.ops):
         m = result.motions[i]
         row = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
@@ -314,6 +316,7 @@ def _sweep_json(result, extra=None):
             for key in (axis, d) if d in ('x_r', 'y_r') else (axis,):
                 row[f'max_abs_{key}_um'] = um(amplitude[i])
                 row[f'p2p_{key}_um'] = um(p2p[i])
+            row[f'zero_peak_{axis}_um'] = um(zero_peak[axis][i])
         if extra:
             row.update(extra(i))
         rows.append(row)
@@ -447,7 +450,7 @@ def cmd_fitmap(args) -> int:
     if args.data:
         out['data'] = write_data(args.data, {k: np.array([r[k] for r in rows]) for k in (
             'speed_rpm', 'clearance_um', 'interference_um', 'unbalance_gmm', 'max_abs_x_um',
-            'max_abs_y_um', 'p2p_x_um', 'p2p_y_um')})
+            'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'zero_peak_x_um', 'zero_peak_y_um')})
     if args.output:
         import matplotlib.pyplot as plt
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout='constrained')

@@ -70,8 +70,8 @@ class DesignMaps:
 def build_maps(grid, rows) -> DesignMaps:
     """Arrays of the table ``rows`` (grid order or any order) over ``grid``."""
     shape = grid.shape
-    cols = ('max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'amp_1x_x_um',
-            'amp_1x_y_um')
+    cols = ('max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'zero_peak_x_um',
+            'zero_peak_y_um', 'amp_1x_x_um', 'amp_1x_y_um')
     fields = {c: np.full(shape, np.nan) for c in cols}
     motion = np.full(shape, -1, dtype=int)
     unsure = np.ones(shape, dtype=bool)

@@ -52,8 +52,8 @@ DEFAULT_BATCH_SECONDS = 4.0       # estimated single-core seconds of work per ba
 MIN_BATCH_SECONDS = 0.5
 
 COLUMNS = ('speed_rpm', 'clearance_um', 'interference_um', 'motion', 'period', 'unsure',
-           'status', 'max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'amp_1x_x_um',
-           'amp_1x_y_um', 'tail_revs')
+           'status', 'max_abs_x_um', 'max_abs_y_um', 'p2p_x_um', 'p2p_y_um', 'zero_peak_x_um',
+           'zero_peak_y_um', 'amp_1x_x_um', 'amp_1x_y_um', 'tail_revs')
 
 
 @dataclass(frozen=True)
@@ -125,6 +125,7 @@ def _row(n, c, i, res, k, amp_1x, tail):
     ok = res.status[k] == dyn.STATUS_OK and m is not None
     j = res.probe_index
     ext = res.extrema[k][:, j:j + 2] * 1e6                  # the probe's x, y
+    mean = res.means[k][j:j + 2] * 1e6                      # over the same samples
     return {'speed_rpm': n, 'clearance_um': c, 'interference_um': i,
             'motion': m.kind if ok else 'diverged',
             'period': m.period if ok else None,
@@ -134,6 +135,10 @@ def _row(n, c, i, res, k, amp_1x, tail):
             'max_abs_y_um': float(max(abs(ext[0, 1]), abs(ext[1, 1]))) if ok else math.nan,
             'p2p_x_um': float(ext[1, 0] - ext[0, 0]) if ok else math.nan,
             'p2p_y_um': float(ext[1, 1] - ext[0, 1]) if ok else math.nan,
+            'zero_peak_x_um': float(max(ext[1, 0] - mean[0], mean[0] - ext[0, 0])) if ok
+            else math.nan,
+            'zero_peak_y_um': float(max(ext[1, 1] - mean[1], mean[1] - ext[0, 1])) if ok
+            else math.nan,
             'amp_1x_x_um': float(amp_1x[0]) * 1e6, 'amp_1x_y_um': float(amp_1x[1]) * 1e6,
             'tail_revs': int(tail)}
 

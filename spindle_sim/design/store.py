@@ -30,7 +30,7 @@ from pathlib import Path
 from .grid import point_key
 from .runner import COLUMNS
 
-FORMAT = 1
+FORMAT = 2         # 2: the zero_peak_x_um / zero_peak_y_um columns
 _INT = ('period', 'unsure', 'status', 'tail_revs')
 _STR = ('motion',)
 
@@ -163,7 +163,12 @@ def rows_to_csv(rows) -> str:
 def read_rows(text: str) -> list:
     """Rows back from :func:`rows_to_csv` text, with their types."""
     out = []
-    for r in csv.DictReader(io.StringIO(text)):
+    reader = csv.DictReader(io.StringIO(text))
+    missing = [c for c in COLUMNS if c not in (reader.fieldnames or ())]
+    if missing:
+        raise ValueError(f'a results table without the columns {", ".join(missing)} (written '
+                         'by an older version): use another folder or --fresh')
+    for r in reader:
         row = {}
         for c in COLUMNS:
             v = r[c]
