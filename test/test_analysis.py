@@ -134,3 +134,46 @@ def test_balance_splits_cost_evenly():
     loads = [costs[row[row >= 0]].sum() for row in g]
     assert abs(loads[0] - loads[1]) < 0.01 * sum(loads)
     assert sorted(np.concatenate([row[row >= 0] for row in g])) == list(range(400))
+
+
+def _kernel_samples(n_steps, dt, omega, n_rev, n_skip):
+    """Which states (row i: after step i) the Poincare kernels' extrema and means take: those
+    after the first ``n_skip`` revolutions up to revolution ``n_rev`` (their loop, replayed)."""
+    period = 2.0 * math.pi / omega
+    rev, rows = 0, []
+    for i in range(n_steps):
+        t = i * dt
+        if rev >= n_skip:
+            rows.append(i)
+        while rev < n_rev and (rev + 1) * period <= t + dt:
+            rev += 1
+        if rev >= n_rev:
+            break
+    return np.array(rows)
+
+
+@pytest.mark.parametrize('rotor_name, integrator', [('lumped', 'auto'), ('flexible', 'rk4')])
+def test_sweep_zero_peak_is_the_time_series_own(model, rotor_name, integrator):
+    """A sweep row's 0-peak about the mean, max(max - mean, mean - min), is the one computed by
+    hand from the same run's time series (simulated from the same start, the same samples)."""
+    from spindle_sim.cli.dynamics import _sweep_json
+    from spindle_sim.core.rotor import rotor_model
+    rotor = rotor_model(rotor_name, model, integrator)
+    op = validate_inputs(10000, 4, 10)
+    n_rev, n_skip, dt = 60, 30, 1e-5
+    res = an.sweep(model, [op], n_rev=n_rev, n_skip=n_skip, dt=dt, threads=1, rotor=rotor)
+    row = _sweep_json(res)[0]
+    system = rotor.build(model, op)
+    steps = int(math.ceil(n_rev * 2 * math.pi / op.speed / dt)) + 1
+    tr = rotor.simulate(system, steps * dt, dt, 'equilibrium')
+    xy = rotor.probe(tr.states[_kernel_samples(steps, dt, op.speed, n_rev, n_skip)])
+    for j, a in enumerate('xy'):
+        s = xy[:, j]
+        p2p = (s.max() - s.min()) * 1e6
+        assert row[f'p2p_{a}_um'] == pytest.approx(p2p, rel=1e-6)    # the same samples
+        mean = s.mean()
+        hand = max(s.max() - mean, mean - s.min()) * 1e6
+        assert row[f'zero_peak_{a}_um'] == pytest.approx(hand, rel=1e-6)
+        assert res.means[0, res.probe_index + j] == pytest.approx(mean, rel=1e-9, abs=1e-15)
+        # a vibrometer's 0-peak lies between half the peak-to-peak and all of it
+        assert 0.5 * p2p <= row[f'zero_peak_{a}_um'] <= p2p

@@ -126,6 +126,7 @@ def test_point_equals_the_single_point_sweep(model):
     row = runner.evaluate_batch(model, [(20000, 6, 10), (20000, 2, 10)], FAST)[0]
     res = sweep(model, [validate_inputs(20000, 6, 10)], n_rev=120, n_skip=60, threads=1)
     assert row['max_abs_x_um'] == float(res.max_amplitude('x_r')[0] * 1e6)
+    assert row['zero_peak_y_um'] == pytest.approx(float(res.zero_peak('y')[0] * 1e6), rel=1e-12)
     assert row['motion'] == res.motions[0].kind
 
 
@@ -341,3 +342,10 @@ def test_fit_design_runs_on_the_flexible_rotor_at_a_chosen_station(model):
     assert end['amp_1x_y_um'] != pytest.approx(lumped['amp_1x_y_um'], rel=0.2)
     with pytest.raises(ValueError, match='probe_station'):
         dataclasses.replace(flex, probe_station='nowhere')
+
+
+def test_a_table_of_an_older_format_is_refused_by_name():
+    """Tables written before the zero_peak columns do not read back as rows without them."""
+    old = 'speed_rpm,clearance_um,interference_um\n1000.0,4.0,10.0\n'
+    with pytest.raises(ValueError, match='zero_peak_x_um.*older version'):
+        read_rows(old)
