@@ -176,4 +176,4 @@ def test_sweep_zero_peak_is_the_time_series_own(model, rotor_name, integrator):
         assert row[f'zero_peak_{a}_um'] == pytest.approx(hand, rel=1e-6)
         assert res.means[0, res.probe_index + j] == pytest.approx(mean, rel=1e-9, abs=1e-15)
         # a vibrometer's 0-peak lies between half the peak-to-peak and all of it
-        assert 0.5 * p2p <= row[f'zero_peak_{a}_um'] <= p2p
+        assert 0.5 * p2p - 1e-5 <= row[f'zero_peak_{a}_um'] <= p2p + 1e-5   # (rounded)

@@ -111,8 +111,15 @@ def test_bifurcation_and_fitmap_small(capsys, tmp_path):
     assert out['start'] == 'equilibrium'
     out = run_json(capsys, 'fitmap', '--speed-rpm', '4500', '--clearance-um', '2', '6',
                    '--interference-um', '4', '12', '--unbalance-gmm', '20', '30', '--revs', '60',
-                   '--transient-revs', '30', '--no-progress', '--output', str(tmp_path / 'f.png'))
+                   '--transient-revs', '30', '--no-progress', '--output', str(tmp_path / 'f.png'),
+                   '--data', str(tmp_path / 'f.csv'))
     assert len(out['cases']) == 8
+    for r in out['cases']:                  # the vibrometer's 0-peak about the mean
+        for a in 'xy':
+            assert (0.5 * r[f'p2p_{a}_um'] - 1e-5 <= r[f'zero_peak_{a}_um']
+                    <= r[f'p2p_{a}_um'] + 1e-5)          # (rows rounded to 1e-6 um)
+    header = (tmp_path / 'f.csv').read_text().splitlines()[0]
+    assert 'zero_peak_x_um' in header and 'zero_peak_y_um' in header
     by = {(r['clearance_um'], r['interference_um'], r['unbalance_gmm']): r
           for r in out['cases']}
     assert by[(6.0, 4.0, 20.0)]['max_abs_x_r_um'] > by[(2.0, 4.0, 20.0)]['max_abs_x_r_um']
