@@ -125,7 +125,6 @@ def _row(n, c, i, res, k, amp_1x, tail):
     ok = res.status[k] == dyn.STATUS_OK and m is not None
     j = res.probe_index
     ext = res.extrema[k][:, j:j + 2] * 1e6                  # the probe's x, y
-    mean = res.means[k][j:j + 2] * 1e6                      # over the same samples
     return {'speed_rpm': n, 'clearance_um': c, 'interference_um': i,
             'motion': m.kind if ok else 'diverged',
             'period': m.period if ok else None,
@@ -135,10 +134,8 @@ def _row(n, c, i, res, k, amp_1x, tail):
             'max_abs_y_um': float(max(abs(ext[0, 1]), abs(ext[1, 1]))) if ok else math.nan,
             'p2p_x_um': float(ext[1, 0] - ext[0, 0]) if ok else math.nan,
             'p2p_y_um': float(ext[1, 1] - ext[0, 1]) if ok else math.nan,
-            'zero_peak_x_um': float(max(ext[1, 0] - mean[0], mean[0] - ext[0, 0])) if ok
-            else math.nan,
-            'zero_peak_y_um': float(max(ext[1, 1] - mean[1], mean[1] - ext[0, 1])) if ok
-            else math.nan,
+            'zero_peak_x_um': float(res.zero_peak('x')[k]) * 1e6 if ok else math.nan,
+            'zero_peak_y_um': float(res.zero_peak('y')[k]) * 1e6 if ok else math.nan,
             'amp_1x_x_um': float(amp_1x[0]) * 1e6, 'amp_1x_y_um': float(amp_1x[1]) * 1e6,
             'tail_revs': int(tail)}
 
