@@ -177,3 +177,38 @@ def test_sweep_zero_peak_is_the_time_series_own(model, rotor_name, integrator):
         assert res.means[0, res.probe_index + j] == pytest.approx(mean, rel=1e-9, abs=1e-15)
         # a vibrometer's 0-peak lies between half the peak-to-peak and all of it
         assert 0.5 * p2p - 1e-5 <= row[f'zero_peak_{a}_um'] <= p2p + 1e-5   # (rounded)
+
+
+@pytest.mark.parametrize('rotor_name, integrator', [('lumped', 'auto'), ('flexible', 'rk4'),
+                                                    ('flexible', 'exponential')])
+def test_the_mean_row_leaves_the_motion_alone(model, rotor_name, integrator):
+    """A Poincare kernel called with a third (mean) row of ``extrema`` gives the same sections,
+    extrema, final state, status and steps, bit for bit, as without it."""
+    from spindle_sim.core import dynamics as dy
+    from spindle_sim.core.flexible import exponential as expo
+    from spindle_sim.core.flexible import kernels as kr
+    from spindle_sim.core.flexible.model import _with_tables
+    from spindle_sim.core.rotor import rotor_model
+    rotor = rotor_model(rotor_name, model, integrator)
+    op = validate_inputs(10000, 4, 10)
+    system = rotor.build(model, op)
+    start = an.starts_for([system], 'equilibrium', rotor)[0]
+    n = rotor.n_dof
+    runs = []
+    for rows in (2, 3):
+        y, sec, ext = np.array(start, dtype=float), np.zeros((10, 2 * n)), np.zeros((rows, n))
+        if rotor_name == 'lumped':
+            st = dy.poincare_run(y, 1e-5, op.speed, 0.0, 20, 10, *system.kernel_args, sec, ext)
+        else:
+            s = _with_tables(system)
+            if integrator == 'exponential':
+                assert rotor.runs_exponential(s, 1e-5)
+                st = expo.poincare(y, 1e-5, op.speed, 0.0, 20, 10, s, rotor.modal(s), sec, ext)
+            else:
+                st = kr.poincare_run(y, 1e-5, op.speed, 0.0, 20, 10, *s.kernel_args, sec, ext)
+        runs.append((st, y, sec, ext))
+    (st2, y2, sec2, ext2), (st3, y3, sec3, ext3) = runs
+    assert st2 == st3 and st2[0] == 0
+    assert y2.tobytes() == y3.tobytes() and sec2.tobytes() == sec3.tobytes()
+    assert ext2.tobytes() == ext3[:2].tobytes()
+    assert np.all((ext3[0] <= ext3[2]) & (ext3[2] <= ext3[1]))
