@@ -16,7 +16,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import calibrate, campbell, dynamics, fig22, figures, measured, recover, stiffness
+from . import (calibrate, campbell, dynamics, faults, fig22, figures, measured, recover,
+               stiffness)
 
 PROG = 'spindle-sim'
 
@@ -37,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     campbell.add_parsers(sub)
     fig22.add_parsers(sub)
     calibrate.add_parsers(sub)
+    faults.add_parsers(sub)
     add_fit_design(sub)
     recover.add_parsers(sub, PROG)
     return parser
