@@ -367,6 +367,88 @@ def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, t
                      stride)
 
 
+# --- external force input ---------------------------------------------------------------------
+# ``force`` (rows, 4), N: (fx, fy) on the shaft at the front (left) and the rear (right) bearing,
+# reacted on that side's outer ring (an internal force pair of the bearing: a defect's load
+# change, :mod:`.bearing_faults`); row r acts, constant, over steps [r * hold, (r + 1) * hold).
+# A kernel of another integrator takes it the same way: one row per sample, zero-order hold.
+
+@numba.njit(cache=True, inline='always', fastmath=FASTMATH)
+def _with_force(k, p, f0, f1, f2, f3):
+    """dy/dt ``k`` with the bearing force pair added: rotor +f, rings -f."""
+    return (k[0], k[1], k[2], k[3], k[4], k[5],
+            k[6] + (f0 + f2) * p[I_INV_M_R], k[7] + (f1 + f3) * p[I_INV_M_R],
+            k[8] - f0 * p[I_INV_M_BL], k[9] - f1 * p[I_INV_M_BL],
+            k[10] - f2 * p[I_INV_M_BR], k[11] - f3 * p[I_INV_M_BR])
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, gc, hc, tl, tr,
+                     f0, f1, f2, f3):
+    h2 = 0.5 * dt
+    k1 = _with_force(rhs(y, c0, s0, w0, alpha, p, gc, hc, tl, tr), p, f0, f1, f2, f3)
+    k2 = _with_force(rhs(_axpy(y, h2, k1), c1, s1, w1, alpha, p, gc, hc, tl, tr), p, f0, f1,
+                     f2, f3)
+    k3 = _with_force(rhs(_axpy(y, h2, k2), c1, s1, w1, alpha, p, gc, hc, tl, tr), p, f0, f1,
+                     f2, f3)
+    k4 = _with_force(rhs(_axpy(y, dt, k3), c2, s2, w2, alpha, p, gc, hc, tl, tr), p, f0, f1,
+                     f2, f3)
+    d = dt / 6.0
+    return _axpy(y, d, _axpy(_axpy(k1, 2.0, _axpy(k2, 1.0, k3)), 1.0, k4))
+
+
+@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
+def rk4_block_forced(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                     stride, force, hold):
+    """:func:`rk4_block` with the external bearing force pair ``force`` (rows, 4), each row
+    held for ``hold`` steps (see above); GIL released."""
+    y = _tup(y_arr)
+    good = y
+    count = 0
+    k_out = 0
+    c0 = 1.0
+    s0 = 0.0
+    ch, sh = _small_rotation(0.5 * omega * dt)
+    cf, sf = _small_rotation(omega * dt)
+    rows = force.shape[0]
+    for i in range(nsteps):
+        t = i * dt
+        w0 = omega + alpha * t
+        if i % RESYNC == 0:
+            ph = phase0 + omega * t + 0.5 * alpha * t * t
+            c0 = math.cos(ph)
+            s0 = math.sin(ph)
+        if alpha != 0.0:
+            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
+            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
+        c1 = c0 * ch - s0 * sh
+        s1 = s0 * ch + c0 * sh
+        c2 = c0 * cf - s0 * sf
+        s2 = s0 * cf + c0 * sf
+        r = min(i // hold, rows - 1)
+        y = _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt,
+                             w0 + alpha * dt, alpha, dt, p, gc, hc, tab_l, tab_r,
+                             force[r, 0], force[r, 1], force[r, 2], force[r, 3])
+        c0 = c2
+        s0 = s2
+        if (i + 1) % CHECK == 0 or i + 1 == nsteps:
+            st = _status(y, p)
+            if st != STATUS_OK:
+                for j in range(NSTATE):
+                    y_arr[j] = good[j]
+                return st, i + 1
+            good = y
+        if stride > 0:
+            count += 1
+            if count == stride:
+                _store(out, k_out, y)
+                k_out += 1
+                count = 0
+    for j in range(NSTATE):
+        y_arr[j] = y[j]
+    return STATUS_OK, nsteps
+
+
 @numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
 def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_r, section,
                  extrema):

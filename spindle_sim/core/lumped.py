@@ -86,7 +86,10 @@ class LumpedRotor(RotorModel):
         return next((s for s in range(1, most + 1) if dyn.rk4_stability_factor(
             system, pos, dyn.STEP_SAFETY * sample_period / s) <= 1.0 + 1e-12), most)
 
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride, force=None):
+        if force is not None and force.shape[0]:
+            return dyn.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha,
+                                        *system.kernel_args, out, stride, force, max(1, stride))
         return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
                                    out, stride)
 

@@ -19,7 +19,8 @@ method                     what it gives
 ``natural_frequencies``    damped natural frequencies (Hz) linearised about a state
 ``check_step`` /           refuse an RK4 step the linearised system cannot take / the number
 ``substeps``               of RK4 steps per sample that it can
-``integrate``              compiled fixed-step block integrator (releases the GIL)
+``integrate``              compiled fixed-step block integrator (releases the GIL), with an
+                           optional external bearing force pair per sample (``force=``)
 ``simulate``               a checked run from a start state as a Trajectory (built on it)
 ``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
 ``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
@@ -95,9 +96,15 @@ class RotorModel(abc.ABC):
         """Fewest RK4 steps per sample (<= ``most``) that the linearised system allows."""
 
     @abc.abstractmethod
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride, force=None):
         """Advance ``y`` in place by ``nsteps`` RK4 steps; every ``stride``-th state into
-        ``out``. Returns (status, steps done); status 0 is ok."""
+        ``out``. Returns (status, steps done); status 0 is ok.
+
+        ``force`` (optional, (rows, 4), N): the external force input, (fx, fy) on the shaft at
+        the front and at the rear bearing, the same taken off that side's outer ring (a
+        bearing's internal force pair, e.g. a defect's, :mod:`.bearing_faults`); row r acts,
+        constant, over steps [r * stride, (r + 1) * stride): one row per output sample. None or
+        no rows: the unforced kernel, bit for bit."""
 
     @abc.abstractmethod
     def good_rows(self, steps: int, stride: int) -> int:

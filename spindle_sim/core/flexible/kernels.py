@@ -177,6 +177,70 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
 
 
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
+def rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
+                     out, stride, force, hold, Bd):
+    """:func:`rk4_block` with the external bearing force pair (``..dynamics`` explains
+    ``force`` (rows, 4) and ``hold``): ``Bd`` (n, 4) maps it to accelerations, so each row only
+    shifts the constant term ``bg`` for its steps (the force is linear and held)."""
+    m = y.shape[0]
+    n = m // 2
+    k1 = np.empty(m)
+    k2 = np.empty(m)
+    k3 = np.empty(m)
+    k4 = np.empty(m)
+    tmp = np.empty(m)
+    acc = np.empty(n)
+    bgf = bg.copy()
+    AT, g = _operator(AKCT, AGT, omega, alpha)
+    good = y.copy()
+    count = 0
+    k_out = 0
+    c0 = 1.0
+    s0 = 0.0
+    ch, sh = _small_rotation(0.5 * omega * dt)
+    cf, sf = _small_rotation(omega * dt)
+    rows = force.shape[0]
+    row = -1
+    for i in range(nsteps):
+        t = i * dt
+        w0 = omega + alpha * t
+        r = min(i // hold, rows - 1)
+        if r != row:
+            row = r
+            for j in range(n):
+                bgf[j] = (bg[j] + Bd[j, 0] * force[r, 0] + Bd[j, 1] * force[r, 1]
+                          + Bd[j, 2] * force[r, 2] + Bd[j, 3] * force[r, 3])
+        if i % RESYNC == 0:
+            ph = phase0 + omega * t + 0.5 * alpha * t * t
+            c0 = math.cos(ph)
+            s0 = math.sin(ph)
+        if alpha != 0.0:
+            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
+            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
+        c1 = c0 * ch - s0 * sh
+        s1 = s0 * ch + c0 * sh
+        c2 = c0 * cf - s0 * sf
+        s2 = s0 * cf + c0 * sf
+        _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, g,
+              dt, p, AT, AGT, bgf, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+        c0 = c2
+        s0 = s2
+        if (i + 1) % CHECK == 0 or i + 1 == nsteps:
+            st = _status(y, p, n)
+            if st != STATUS_OK:
+                y[:] = good
+                return st, i + 1
+            good[:] = y
+        if stride > 0:
+            count += 1
+            if count == stride:
+                out[k_out, :] = y
+                k_out += 1
+                count = 0
+    return STATUS_OK, nsteps
+
+
+@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
                  section, extrema):
     """``n_rev`` revolutions at constant speed; the state at every revolution after ``n_skip``

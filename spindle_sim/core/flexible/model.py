@@ -104,6 +104,10 @@ class FlexSystem:
     cutoff_hz: float = 0.0
     n_modes: int = 0              # shaft modes kept (below the cutoff)
     n_corrections: int = 0        # static-correction vectors
+    # (n, 4) the bearing force pair (front x, y, rear x, y: +f on the shaft at the side's bearing
+    # rows, -f on its outer ring) as accelerations: the external force input of
+    # kernels.rk4_block_forced (the rows' forces are in the span of the ring static modes Psi)
+    Bd: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -215,6 +219,22 @@ def _probe_rows(full: FullSystem, geometry: Geometry) -> dict:
     return rows
 
 
+def _bearing_pair(full: FullSystem, geometry: Geometry) -> np.ndarray:
+    """(n_full, 4) loads of a unit bearing force pair per side and axis: +1 shared evenly by
+    the side's bearing rows on the shaft, -1 on its outer ring."""
+    rotor = full.rotor
+    F = np.zeros((full.M.shape[0], 4))
+    for s, side in enumerate(SIDES):
+        rows = geometry.bearings[side]
+        for zr in rows:
+            node = rotor.mesh.node_at(zr)
+            for w in (fe.X, fe.Y):
+                F[rotor.dof(node, w), 2 * s + w] += 1.0 / len(rows)
+        for w in (fe.X, fe.Y):
+            F[full.ring[2 * s + w], 2 * s + w] -= 1.0
+    return F
+
+
 def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = True
            ) -> FlexSystem:
     """The reduced system (see the module docstring) at ``speed`` with ``supports``."""
@@ -249,6 +269,7 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
     Minv = np.linalg.inv(M)
     Bring = np.zeros((nr, 4))
     Bring[nq:, :] = np.eye(4)                         # ring coordinates are physical
+    Bd = Minv @ (T.T @ _bearing_pair(full, geometry))
     law = contact_law(model)
     k, n_exp, gc, hc, nb, series = law
     p = np.zeros(len(kr.P_NAMES))
@@ -264,8 +285,9 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
     return FlexSystem(
         params=p, AKC_T=np.ascontiguousarray((Minv @ np.hstack([K, C])).T),
         AG_T=np.ascontiguousarray((Minv @ G).T), bg=Minv @ f_g, Bu=np.ascontiguousarray(Minv @ U),
-        Bb=np.ascontiguousarray(Minv @ Bring), tab_l=tabs[0], tab_r=tabs[1], speed=speed, M=M,
-        K=K, C=C, G=G, f_g=f_g, probes={name: r @ T for name, r in rows.items()}, law=law,
+        Bb=np.ascontiguousarray(Minv @ Bring), Bd=np.ascontiguousarray(Bd), tab_l=tabs[0],
+        tab_r=tabs[1], speed=speed, M=M, K=K, C=C, G=G, f_g=f_g,
+        probes={name: r @ T for name, r in rows.items()}, law=law,
         clearances=tuple(sp.clearance for sp in supports), supports=tuple(supports),
         cutoff_hz=geometry.cutoff_hz, n_modes=n_modes, n_corrections=n_corr)
 
@@ -453,7 +475,10 @@ class FlexibleRotor(RotorModel):
         return most
 
     # -- running -------------------------------------------------------------------------------
-    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride):
+    def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride, force=None):
+        if force is not None and force.shape[0]:
+            return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
+                                       out, stride, force, max(1, stride), system.Bd)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
