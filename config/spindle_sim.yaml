@@ -34,6 +34,7 @@
     probe_station: ''                     # '' = the model's default station (read-only)
     model_config: ''                      # spindle model YAML; '' = the packaged one (read-only)
     frame_id: spindle_shaft_end           # (read-only)
+    scenario_file: ''                     # scenario YAML (config/scenarios/) played from the start (read-only)
     # the laser vibrometer model (spindle_sim/core/vibrometer.py explains the values)
     vibrometer:
       runout_um: 0.25                     # um, 0 to 100: 1X eccentricity of the track

@@ -50,7 +50,12 @@ TOPICS = (
     Topic('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', Qos(10),
           '1 Hz (wall clock; once per simulated second when headless)'),
     Topic('clock', '/clock', 'rosgraph_msgs/msg/Clock', Qos(1), 'once per block'),
+    # ground truth of a scenario (scenario_file): one message per step when it takes effect
+    Topic('events', 'scenario/events', 'diagnostic_msgs/msg/DiagnosticArray',
+          Qos(100, 'reliable', 'transient_local'), 'when a scenario step takes effect'),
 )
+# topics only a scenario publishes (recordings without one leave them out)
+SCENARIO_KEYS = ('events',)
 TOPIC = {t.key: t for t in TOPICS}
 
 # record_topics names (relative, as before): the topic names without a leading '/'
@@ -66,5 +71,10 @@ def topic_by_name(name: str) -> Topic:
     raise KeyError(name)
 
 
+def recorded_keys(keys, scenario: bool) -> tuple:
+    """``keys`` without the scenario's topics when no scenario plays."""
+    return tuple(k for k in keys if scenario or k not in SCENARIO_KEYS)
+
+
 __all__ = ['NODE_NAME', 'FRAME_ID', 'Qos', 'Topic', 'TOPICS', 'TOPIC', 'RECORDABLE',
-           'topic_by_name']
+           'topic_by_name', 'SCENARIO_KEYS', 'recorded_keys']

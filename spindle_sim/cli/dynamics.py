@@ -36,6 +36,12 @@ def add_parsers(sub) -> None:
             p.add_argument('--ideal-vibrometer', action='store_true',
                            help='with --out: record the true displacement (no runout, noise, '
                                 'filter)')
+            p.add_argument('--scenario', metavar='YAML', default=None,
+                           help='with --out: play this scenario (config/scenarios/, '
+                                'docs/scenarios.md) as the node does with scenario_file; its '
+                                'parameters replace the flags\' values, the run lasts its '
+                                'duration_s unless --duration-s is given')
+            p.set_defaults(duration_s=None)
         if name == 'spectrum':
             p.add_argument('--window', choices=('hann', 'flattop', 'boxcar'), default='hann',
                            help='FFT window (default hann)')
@@ -164,7 +170,9 @@ def cmd_simulate(args) -> int:
     if args.out:
         return _simulate_to_mcap(args)
     _refuse(args, 'applies only with --out', compression='--compression',
-            ideal_vibrometer='--ideal-vibrometer', force='--force')
+            ideal_vibrometer='--ideal-vibrometer', force='--force', scenario='--scenario')
+    if args.duration_s is None:
+        args.duration_s = 1.0
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
     model = load_model(_model_path(args))
     values = _engine_values(args, model)
@@ -205,16 +213,22 @@ def cmd_simulate(args) -> int:
 def _simulate_to_mcap(args) -> int:
     from ..core.params import load_model, validate_run
     from ..engine import headless as H
-    validate_run(args.duration_s, args.transient_s, args.step_s)
     _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
             transient_s='--transient-s', data='--data', output='--output')
     model = load_model(_model_path(args))
     values = _engine_values(args, model)
+    scenario = None
+    if args.scenario:
+        scenario, values = H.with_scenario(model, values, args.scenario)
+    if args.duration_s is None:
+        args.duration_s = scenario.duration_s if scenario else 1.0
+    validate_run(args.duration_s, args.transient_s, args.step_s)
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
     try:
         out = H.record(model, values, args.out, args.duration_s,
                        compression=values['record_compression'], overwrite=args.force,
-                       progress=(lambda f: update(int(100 * f))) if bar else None)
+                       progress=(lambda f: update(int(100 * f))) if bar else None,
+                       scenario=scenario)
     finally:
         if bar:
             bar.close()
@@ -229,6 +243,10 @@ def _simulate_to_mcap(args) -> int:
     out.update(speed_rpm=values['speed_rpm'], clearance_um=values['clearance_um'],
                interference_um=values['interference_um'],
                ideal_vibrometer=args.ideal_vibrometer, rotor_model=values['rotor_model'])
+    if scenario is not None:
+        out['scenario'] = {'name': scenario.name, 'path': scenario.path,
+                           'steps': scenario.n_steps, 'actions': len(scenario.actions),
+                           'parameters': scenario.parameters}
     return finish(args, out, [
         f'wrote {out["path"]}: {out["simulated_s"]:g} s simulated in {out["wall_s"]:.2f} s '
         f'({out["real_time_factor"]:.1f}x real time), '

@@ -18,7 +18,7 @@ import numpy as np
 from ..core.analysis import HarmonicFit, OrbitExtent
 from ..core.params import RUN_RANGES, check_range
 from ..core.rotor import DEFAULT_ROTOR, rotor_model
-from ..interface import TOPICS
+from ..interface import TOPICS, recorded_keys
 from . import settings as S
 from .integrator import Integrator
 from .simulation import CHUNK_BLOCKS, Simulation
@@ -76,8 +76,20 @@ def samples_for(values: dict, duration_s: float) -> int:
     return n
 
 
+def with_scenario(model, values: dict, path: str):
+    """(scenario, values with its parameters) for ``path``, validated against ``values``
+    (the node's parameters otherwise) as the node validates its ``scenario_file``."""
+    from .scenario import load_scenario
+    scenario = load_scenario(path, model, values)
+    v = dict(values, **scenario.parameters)
+    v['scenario_file'] = str(path)
+    S.validate(v, list(v), model)
+    return scenario, v
+
+
 def record(model, values: dict, path: str, duration_s: float, compression: str = 'none',
-           progress=None, rotor=None, log=None, overwrite: bool = False) -> dict:
+           progress=None, rotor=None, log=None, overwrite: bool = False,
+           scenario=None) -> dict:
     """Simulate ``duration_s`` and write the node's topics to ``path`` (MCAP; an existing
     file only with ``overwrite``). SIGINT / SIGTERM (in the main thread) end the run early
     with the file finalized: ``stopped_by`` names the signal."""
@@ -89,7 +101,7 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
         raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
     if not overwrite and os.path.exists(path):
         raise FileExistsError(f'{path}: exists; give another name or --force to replace it')
-    sim = Simulation(values, model, None, log or StderrLog(False), rotor)
+    sim = Simulation(values, model, None, log or StderrLog(False), rotor, scenario=scenario)
     stopped = []
 
     def stop(signum, frame):
@@ -99,7 +111,8 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     t0 = time.perf_counter()
     try:
-        with McapSink(path, compression=compression, overwrite=overwrite) as sink:
+        keys = recorded_keys([t.key for t in TOPICS], scenario is not None)
+        with McapSink(path, keys, compression=compression, overwrite=overwrite) as sink:
             sim.sink = sink
             sim.run(total, diagnostics_every=int(round(values['sample_rate_hz'])),
                     progress=progress)
@@ -210,4 +223,4 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
 TOPIC_NAMES = {t.key: t.absolute for t in TOPICS}
 
 __all__ = ['values_for', 'samples_for', 'record', 'steady', 'params_file_values',
-           'StderrLog']
+           'StderrLog', 'with_scenario']

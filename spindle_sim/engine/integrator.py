@@ -54,13 +54,16 @@ class RawBlock:
     block: int                 # samples per published message (states holds whole blocks)
     changes: dict = field(default_factory=dict)   # changes for the measuring side
     diverged: str | None = None
+    events: list = field(default_factory=list)    # scenario actions at this chunk's start:
+                                                  # (boundary sample index, Action, extra)
 
 
 class Integrator:
     """The rotor integrated chunk by chunk. :meth:`apply` is thread-safe; the rest runs on
     one thread (the integrate thread, or the caller's when headless)."""
 
-    def __init__(self, values: dict, base_model, rotor, log, station: str | None = None):
+    def __init__(self, values: dict, base_model, rotor, log, station: str | None = None,
+                 scenario=None):
         v = self.values = dict(values)
         self.rotor = rotor
         self.log = log
@@ -93,6 +96,13 @@ class Integrator:
         self._requested_speed = self._full_speed = self.omega
         self._ramp_blocked_until = 0
         self._failed = None
+        # scenario timeline and bearing defects (spindle_sim.engine.scenario)
+        self.player = None
+        if scenario is not None:
+            from .scenario import ScenarioPlayer
+            self.player = ScenarioPlayer(scenario, self.fs, self.block)
+        self.defects = {}                       # defect id -> core.bearing_faults.DefectForce
+        self._kin = None
 
     # -- thread-safe ---------------------------------------------------------------------
     def apply(self, changes: dict) -> None:
@@ -152,6 +162,7 @@ class Integrator:
             if groups & {'dynamics', 'unbalance'}:
                 self.model = S.model_for(self.base_model, v)
                 self.epoch += 1
+                self._kin = None
             if 'unbalance' in groups:
                 self.system = self.rotor.with_unbalance(self.system, self.model.unbalance)
             if 'block' in groups:
@@ -232,13 +243,64 @@ class Integrator:
     def chunk(self, blocks: int, sync: bool, most: int | None = None) -> RawBlock:
         """Take changes, retune, integrate ``blocks`` blocks (at most ``most`` samples: a run's
         last chunk); the chunk's raw samples."""
+        events = self._scenario() if self.player is not None else []
+        if self.player is not None:
+            lim = self.player.samples_to_next(self.next_index)
+            if lim is not None:
+                most = lim if most is None else min(most, lim)
         fwd = self._take_changes()
         n = blocks * self.block if most is None else min(blocks * self.block, most)
         self._retune(n, sync)
         steady = not self.ramping
         blk = self._integrate(n, steady)
         blk.changes = fwd
+        blk.events = events
         return blk
+
+    # -- scenario and defects ----------------------------------------------------------------
+    def kinematics(self, side: str, speed: float):
+        """Bearing kinematics of ``side`` at ``speed`` for the current model and fit."""
+        if self._kin is None:
+            from ..core.bearing_faults import KinematicsCache
+            from ..core.params import UM
+            self._kin = KinematicsCache(self.model, self.values['interference_um'] * UM)
+        return self._kin(side, speed)
+
+    def _scenario(self) -> list:
+        """Take the scenario's actions due at this boundary: parameter changes queued (as a
+        parameter change would be), defects switched on or off; [(boundary, action, extra)]."""
+        from ..core.bearing_faults import DefectForce
+        out = []
+        for boundary, a in self.player.take(self.next_index):
+            extra = []
+            if a.changes:
+                self._changes.put(dict(a.changes))
+            if a.defect is not None:
+                side = a.defect.side
+                self.defects[a.defect_id] = DefectForce(
+                    a.defect, lambda w, side=side: self.kinematics(side, w))
+                k = self.kinematics(side, max(self.omega, self.omega_target))
+                extra = [(f'{key}_hz', k.frequencies[key])
+                         for key in ('BPFO', 'BPFI', 'BSF', 'FTF')]
+                extra.append(('at_speed_rpm', max(self.omega, self.omega_target) / RPM))
+            elif a.kind == 'defect_end':
+                self.defects.pop(a.defect_id, None)
+            out.append((boundary, a, extra))
+        return out
+
+    def _defect_force(self, angles, alpha: float):
+        """(n, 4) force pair of the active defects for the samples of a segment, or None."""
+        if not self.defects:
+            return None
+        n = angles.size
+        t = np.arange(1, n + 1) / self.fs
+        shaft = angles + 2 * math.pi * self.rev
+        speed = self.omega + alpha * t
+        force = np.zeros((n, 4))
+        for gen in self.defects.values():
+            c = 0 if gen.defect.side == 'left' else 2
+            force[:, c:c + 2] += gen.force(shaft, speed)
+        return force
 
     def _integrate(self, n: int, steady: bool) -> RawBlock:
         states = np.empty((n, self.rotor.n_state))
@@ -281,9 +343,10 @@ class Integrator:
         t = np.arange(1, n + 1) / self.fs
         angles[:] = self.phase + self.omega * t + 0.5 * alpha * t * t
         rotor = self.rotor
+        force = self._defect_force(angles, alpha)
         # (the kernels take the shaft's angle: the model puts the unbalance phu ahead of it)
         status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega,
-                                        alpha, self.system, out, sub)
+                                        alpha, self.system, out, sub, force=force)
         if status == 0:
             return None
         good = rotor.good_rows(steps, sub)
@@ -299,7 +362,8 @@ class Integrator:
             t0 = good / self.fs
             ph = self.phase + self.omega * t0 + 0.5 * alpha * t0 * t0
             status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
-                                        self.omega + alpha * t0, alpha, self.system, rest, sub)
+                                        self.omega + alpha * t0, alpha, self.system, rest, sub,
+                                        force=None if force is None else force[good:])
             if status != 0:
                 self.y[:] = self.rest
                 rest[:] = self.y

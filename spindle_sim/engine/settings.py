@@ -119,6 +119,10 @@ SPECS = (
          read_only=True, group='startup'),
     Spec('frame_id', FRAME_ID, '', 'frame of all vibrometer messages',
          read_only=True, group='startup'),
+    Spec('scenario_file', '', '',
+         'scenario YAML to play from the start (config/scenarios/, docs/scenarios.md): speed '
+         'profiles, fit drift, unbalance steps, bearing defects, on scenario/events as they '
+         'happen; empty = none', read_only=True, group='startup'),
     Spec('vibrometer.runout_um', round(_VIB.runout / UM, 9), 'um',
          '1X amplitude of the eccentricity of the measured track (rotating vector)', 0.0, 100.0,
          group='vibrometer'),

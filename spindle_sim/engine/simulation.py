@@ -52,14 +52,18 @@ class Simulation:
     :meth:`apply`, :meth:`snapshot`, :meth:`stop`, :attr:`speed_rpm`.
     """
 
-    def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None):
+    def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None,
+                 scenario=None):
+        """``scenario``: a validated :class:`.scenario.Scenario` to play (its ``parameters``
+        already in ``values``); its actions go out on ``events`` (ground truth)."""
         self.sink = sink
+        self.scenario = scenario
         self.log = log
         self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model)
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
         self.integ = Integrator(values, model, self.rotor, log,
-                                station or values.get('probe_station') or None)
+                                station or values.get('probe_station') or None, scenario)
         self.reference = self.integ.reference
         chunk = CHUNK_BLOCKS * int(self.fs / 10.0)      # blocks are at most fs / 10 samples
         self.meas = Measurement(values, self.rotor, self.integ.station, self.reference, chunk)
@@ -152,6 +156,12 @@ class Simulation:
     def report(self, wall: float | None = None, problems=(), extra=()):
         """(level, message, values) of /diagnostics now (``wall``: monotonic time, for the
         real-time factor since the last report)."""
+        player = self.integ.player
+        if player is not None:
+            extra = list(extra) + player.status() + [
+                ('bearing_defects', ', '.join(
+                    f'{g.defect.location}@{"front" if g.defect.side == "left" else "rear"}'
+                    for g in list(self.integ.defects.values())) or 'none')]
         return self.reporter.report(self.snapshot(), dict(self.integ.values),
                                     self.reference, self.fs, wall, problems, extra)
 
@@ -277,6 +287,8 @@ class Simulation:
                     lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
                     return False
+                if j0 == 0 and blk.events:
+                    self._write_events(blk.events)
                 stamp, t_last = ns(first), ns(last)
                 write('displacement', self.cloud.pack(stamp, meas[:, j0:j0 + size]), t_last)
                 write('clock', M.clock(t_last), t_last)
@@ -304,6 +316,21 @@ class Simulation:
         with self._lock:
             self.stats['decimated'] += int(dec_k.size)
         return True
+
+    def _write_events(self, events) -> None:
+        """Each scenario action that took effect at this chunk's start, stamped with its
+        boundary's time, on ``events`` (a DiagnosticArray: name, step text, values)."""
+        from ..interface import NODE_NAME
+        from .scenario import event_values
+        for boundary, action, extra in events:
+            t = self.clock.ns(boundary)
+            vals = event_values(self.scenario, action, boundary, self.fs) + list(extra)
+            self.sink.write('events', M.diagnostics(
+                t, f'{NODE_NAME}: scenario {self.scenario.name}', NODE_NAME, M.OK,
+                f'step {action.step + 1}/{self.scenario.n_steps} {action.kind}: {action.text}',
+                vals), t)
+            with self._lock:
+                self.stats['events'] = self.stats.get('events', 0) + 1
 
     def _pace(self, index: int, first: int, count: bool) -> float | None:
         """Wait until sample ``index`` is due; its lateness (s), or None when stopping.
