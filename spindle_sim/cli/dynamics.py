@@ -39,7 +39,7 @@ def add_parsers(sub) -> None:
             p.add_argument('--scenario', metavar='YAML', default=None,
                            help='with --out: play this scenario (config/scenarios/, '
                                 'docs/scenarios.md) as the node does with scenario_file; its '
-                                'parameters replace the flags\' values, the run lasts its '
+                                "parameters replace the flags' values, the run lasts its "
                                 'duration_s unless --duration-s is given')
             p.set_defaults(duration_s=None)
         if name == 'spectrum':

@@ -91,7 +91,7 @@ class Scenario:
     n_steps: int
 
 
-# --- YAML with line numbers -----------------------------------------------------------------------
+# --- YAML with line numbers ---------------------------------------------------------------
 class _Lined:
     """A parsed YAML value with the line (1-based) of every mapping key and sequence item."""
 
@@ -152,7 +152,7 @@ class LinedList(list):
     lines: list = []
 
 
-# --- validation -------------------------------------------------------------------------------------
+# --- validation -----------------------------------------------------------------------------
 class _Checker:
     def __init__(self, path: str):
         self.path = path
