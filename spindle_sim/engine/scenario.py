@@ -186,9 +186,9 @@ class _Checker:
         spec = S.SPEC.get(name)
         if spec is None:
             self.fail(line, where, f'{name}: not a parameter of spindle_sim')
-        if spec.read_only and where.startswith('steps'):
-            self.fail(line, where, f'{name} is read-only: fixed at the start (give it under '
-                                   'parameters)')
+        if spec.read_only:
+            self.fail(line, where, f'{name} is read-only: give it to the node (--ros-args -p) '
+                                   'or to the command line, not to a scenario')
         if spec.group == 'recording' or name == 'scenario_file':
             self.fail(line, where, f'{name} cannot be set by a scenario')
         if spec.group == 'block' and where.startswith('steps'):
@@ -401,6 +401,8 @@ def _defect(c: _Checker, model, body, w, kl):
         if int(kw['seed']) != kw['seed']:
             c.fail(body.lines['seed'], f'{w}.seed', 'a whole number')
         kw['seed'] = int(kw['seed'])
+    if isinstance(body['bearing'], int) and not isinstance(body['bearing'], bool):
+        body['bearing'] = str(body['bearing'])          # (a bearing number: 6205)
     for k in ('bearing', 'location'):
         if not isinstance(body[k], str):
             c.fail(body.lines[k], f'{w}.{k}', f'{body[k]!r} must be a name')

@@ -33,7 +33,7 @@ from ..engine import settings as S
 from ..engine.messages import ERROR
 from ..engine.simulation import Simulation
 from ..engine.sinks import BackgroundSink, McapSink, resolve_path
-from ..interface import NODE_NAME, TOPICS
+from ..interface import NODE_NAME, TOPICS, recorded_keys
 from .params import descriptor
 from .types import message_class, qos_profile
 
@@ -63,11 +63,23 @@ class SpindleSimNode(Node):
                                        descriptor(spec))
         self._values = {s.name: self.get_parameter(s.name).value for s in S.SPECS}
         S.validate(self._values, list(self._values), self._model)   # ValueError: bad start
+        # a scenario (read-only scenario_file): refused before the start with its line and
+        # field (ScenarioError is a ValueError); its parameters become the node's
+        self.scenario = None
+        if self._values['scenario_file']:
+            from ..engine.scenario import load_scenario
+            self.scenario = load_scenario(self._values['scenario_file'], self._model,
+                                          self._values)
+            if self.scenario.parameters:
+                self.set_parameters([Parameter(k, value=v)
+                                     for k, v in self.scenario.parameters.items()])
+                self._values.update(self.scenario.parameters)
         self.pubs = {t.key: self.create_publisher(message_class(t.type), t.name, qos(t))
                      for t in TOPICS}
         self.recorder = None
         self.record_error = ''
-        self.engine = Simulation(self._values, self._model, self, self.get_logger())
+        self.engine = Simulation(self._values, self._model, self, self.get_logger(),
+                                 scenario=self.scenario)
         self._start_recording()
         self._guard_parameter_types()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -163,8 +175,9 @@ class SpindleSimNode(Node):
         path = self._values['record_path']
         if not path:
             return
-        keys = [t.key for t in TOPICS if t.name.lstrip('/') in
-                S.record_topics(self._values['record_topics'])]
+        keys = recorded_keys([t.key for t in TOPICS if t.name.lstrip('/') in
+                              S.record_topics(self._values['record_topics'])],
+                             self.scenario is not None)
         names = {t.key: self.pubs[t.key].topic_name for t in TOPICS}
         try:
             sink = McapSink(resolve_path(path), keys, self._values['record_compression'], names,
