@@ -40,14 +40,16 @@ def test_timeline(model, values):
     sc = parse_scenario(GOOD, model, values, 'good.yaml')
     assert sc.name == 'check' and sc.parameters == {'speed_rpm': 9000.0} and sc.n_steps == 4
     kinds = [a.kind for a in sc.actions]
-    assert kinds == ['speed', 'defect', 'unbalance', 'defect_end', 'drift', 'drift', 'drift']
-    assert [a.time for a in sc.actions] == pytest.approx([0.105, 0.3, 0.5, 0.8, 1.1, 1.6, 1.8])
+    assert dict(sc.actions[0].fields)['speed_rpm'] == 9000.0
+    assert kinds == ['start', 'speed', 'defect', 'unbalance', 'defect_end', 'drift', 'drift', 'drift']
+    assert [a.time for a in sc.actions] == pytest.approx([0.0, 0.105, 0.3, 0.5, 0.8, 1.1, 1.6, 1.8])
     drift = [a for a in sc.actions if a.kind == 'drift']
     assert [a.changes['clearance_um'] for a in drift] == pytest.approx([4.5, 5.0, 5.2])
-    assert sc.actions[2].changes == {'unbalance_gmm': 50.0}
+    assert sc.actions[3].changes == {'unbalance_gmm': 50.0}
     # block boundaries: 1000 samples per block at 100 kHz; 0.105 s -> the boundary at 0.11 s
     p = ScenarioPlayer(sc, 100000.0, 1000)
     assert p.boundary(0.105) == 11000 and p.boundary(0.3) == 30000
+    assert [a.kind for _, a in p.take(1)] == ['start']
     assert p.samples_to_next(1) == 11000
     assert p.take(11000) == [] and [a.kind for _, a in p.take(11001)] == ['speed']
 
@@ -142,7 +144,7 @@ def test_node_and_simulate_scenario_identical(ctx, tmp_path):
         while node.engine.stats['published_index'] < 60000 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         end = time.monotonic() + 10.0
-        while len(events.got) < 3 and time.monotonic() < end:
+        while len(events.got) < 4 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         status = node.engine.report()[2]
     finally:
@@ -153,9 +155,9 @@ def test_node_and_simulate_scenario_identical(ctx, tmp_path):
     assert d['bearing_defects'] == 'inner@rear'
     msgs = [m.status[0] for m in events.got]
     assert [dict((kv.key, kv.value) for kv in s.values)['kind'] for s in msgs] == [
-        'defect', 'speed', 'unbalance']
+        'start', 'defect', 'speed', 'unbalance']
     stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in events.got]
-    assert stamps == [100_000_000, 250_000_000, 400_000_000]
+    assert stamps == [0, 100_000_000, 250_000_000, 400_000_000]
     head = tmp_path / 'headless.mcap'
     assert main(['simulate', '--speed-rpm', '9000', '--clearance-um', '4', '--interference-um',
                  '2', '--scenario', str(sc), '--out', str(head), '--json']) == 0
@@ -167,7 +169,7 @@ def test_node_and_simulate_scenario_identical(ctx, tmp_path):
     assert np.array_equal(xy_a[:, :n], xy_b[:, :n])      # bit for bit
     ev_a = [(t, m.status[0].message) for t, m in other_a['/scenario/events']]
     ev_b = [(t, m.status[0].message) for t, m in other_b['/scenario/events']]
-    assert ev_a == ev_b and len(ev_a) == 3
+    assert ev_a == ev_b and len(ev_a) == 4
     # the defect shows: the samples differ from a run without it from 0.1 s on
     plain = tmp_path / 'plain.mcap'
     assert main(['simulate', '--speed-rpm', '9000', '--clearance-um', '4', '--interference-um',

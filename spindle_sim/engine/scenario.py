@@ -242,6 +242,12 @@ def parse_scenario(text: str, model, values: dict, path: str = '<scenario>') -> 
         except ValueError as e:
             line = next((flat[k][1] for k in flat if k in str(e)), pd.line)
             c.fail(line, 'parameters', str(e))
+    start = Action(0.0, -1, 'start', 'start: ' + ', '.join(
+        f'{k} {v[k]:g}' for k in ('speed_rpm', 'clearance_um', 'interference_um',
+                                  'unbalance_gmm', 'preload_n')),
+        fields=tuple((k, v[k]) for k in ('speed_rpm', 'spindle_acceleration_rpm_s',
+                                         'clearance_um', 'interference_um', 'unbalance_gmm',
+                                         'preload_n', 'temperature_scale', 'rotor_model')))
     steps = doc['steps']
     if not isinstance(steps, list):
         c.fail(doc.lines['steps'], 'steps', 'must be a list of steps (- at_s: ...)')
@@ -317,6 +323,7 @@ def parse_scenario(text: str, model, values: dict, path: str = '<scenario>') -> 
                 ends.sort(key=lambda e: e[0])
     actions += [e[1] for e in ends if e[0] <= duration]
     actions.sort(key=lambda a: a.time)              # stable: file order at equal times
+    actions.insert(0, start)                        # the state at 0 s, as ground truth
     return Scenario(name=name.strip(), description=str(desc or ''), path=path,
                     duration_s=duration, parameters=params, actions=tuple(actions),
                     n_steps=len(steps))
@@ -463,6 +470,8 @@ class ScenarioPlayer:
         a = self.current
         step = (f'{a.step + 1}/{sc.n_steps} {a.kind}: {a.text}' if a is not None
                 else f'0/{sc.n_steps}: not started')
+        if a is not None and a.kind == 'start':
+            step = f'0/{sc.n_steps} {a.text}'
         return [('scenario', sc.name), ('scenario_step', step),
                 ('scenario_done', self.done)]
 
