@@ -41,8 +41,10 @@ def test_timeline(model, values):
     assert sc.name == 'check' and sc.parameters == {'speed_rpm': 9000.0} and sc.n_steps == 4
     kinds = [a.kind for a in sc.actions]
     assert dict(sc.actions[0].fields)['speed_rpm'] == 9000.0
-    assert kinds == ['start', 'speed', 'defect', 'unbalance', 'defect_end', 'drift', 'drift', 'drift']
-    assert [a.time for a in sc.actions] == pytest.approx([0.0, 0.105, 0.3, 0.5, 0.8, 1.1, 1.6, 1.8])
+    assert kinds == ['start', 'speed', 'defect', 'unbalance', 'defect_end', 'drift', 'drift',
+                     'drift']
+    assert [a.time for a in sc.actions] == pytest.approx([0.0, 0.105, 0.3, 0.5, 0.8, 1.1, 1.6,
+                                                          1.8])
     drift = [a for a in sc.actions if a.kind == 'drift']
     assert [a.changes['clearance_um'] for a in drift] == pytest.approx([4.5, 5.0, 5.2])
     assert sc.actions[3].changes == {'unbalance_gmm': 50.0}
