@@ -7,7 +7,8 @@ monitoring: Randall & Antoni, Rolling element bearing diagnostics -- a tutorial)
    one whose band holds the most power in the record: the resonance the record shows most.
 2. Envelope: the magnitude of the analytic signal (Hilbert transform), mean removed.
 3. Envelope spectrum: Hann-windowed amplitude spectrum of the envelope (:func:`envelope_spectrum`).
-4. Matches (:func:`match_frequencies`): for every characteristic frequency F and harmonic k, the
+4. Matches (:func:`match_frequencies`): for every characteristic frequency F and harmonic k
+   below the band's width, the
    largest line within ``k F (1 +- tolerance)``, and its height over the median of the spectrum
    in ``k F (1 +- 0.2)`` (the local floor, the window itself left out). A match is a local
    maximum at least ``threshold_db`` over that floor.
@@ -70,8 +71,11 @@ def choose_band(x: np.ndarray, fs: float, resonances, f_min: float, width: float
 
 
 def match_frequencies(f: np.ndarray, amp: np.ndarray, targets: dict, harmonics: int = 3,
-                      tolerance: float = 0.01, threshold_db: float = 10.0) -> list:
-    """Lines of the envelope spectrum at the ``targets`` ({name: Hz}) and their harmonics.
+                      tolerance: float = 0.01, threshold_db: float = 15.0,
+                      f_max: float | None = None) -> list:
+    """Lines of the envelope spectrum at the ``targets`` ({name: Hz}) and their harmonics
+    up to ``f_max`` (the band's width: the envelope of a band-passed signal holds nothing
+    faithful above it).
 
     One dict per (name, harmonic): expected and found Hz, error (%), amplitude, height over
     the local floor (dB) and ``match`` (a local maximum at least ``threshold_db`` high);
@@ -83,7 +87,7 @@ def match_frequencies(f: np.ndarray, amp: np.ndarray, targets: dict, harmonics: 
             continue
         for k in range(1, harmonics + 1):
             fk = k * f0
-            if fk * (1 + 0.2) >= f[-1]:
+            if fk * (1 + 0.2) >= f[-1] or (f_max is not None and fk > f_max):
                 break
             win = (f >= fk * (1 - tolerance) - 0.5 * df) & (f <= fk * (1 + tolerance) + 0.5 * df)
             near = (f >= 0.8 * fk) & (f <= 1.2 * fk) & ~win

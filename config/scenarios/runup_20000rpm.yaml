@@ -1,0 +1,12 @@
+# Run-up from 1000 to 20000 rpm at 1000 rpm/s, a dwell, and the coast-down at 1000 rpm/s.
+# For order tracking: spindle-sim analyze run.mcap --runup --output bode.png --waterfall wf.png
+name: runup-20000rpm
+description: run-up 1000 -> 20000 rpm and coast-down to 1000 rpm, 1000 rpm/s each way
+duration_s: 42.0
+parameters:
+  speed_rpm: 1000.0
+steps:
+  - at_s: 0.5
+    speed: {to_rpm: 20000.0, rate_rpm_s: 1000.0}    # reaches 20000 rpm at 19.5 s
+  - at_s: 21.5                                       # 2 s dwell at 20000 rpm
+    speed: {to_rpm: 1000.0, rate_rpm_s: 1000.0}     # back at 1000 rpm at 40.5 s
