@@ -27,6 +27,10 @@ module                          responsibility
 ``core.measure``                median-averaging filter, ranges, model-vs-measurement errors
 ``core.vibrometer``             the laser vibrometer: runout, speckle, noise, low-pass,
                                 quantization, clipping; the decimation filter
+``core.bearing_faults``         BPFO, BPFI, BSF, FTF from the Jones contact angles; the
+                                defect force pulses (load zone, slip)
+``core.envelope``               band-pass, Hilbert envelope, envelope spectrum, matches
+``core.order_tracking``         1X / 2X against speed of a run-up, critical speeds
 ``engine``                      the simulation engine shared by node, headless and CLI
                                 (its own table: settings, integrator, worker, measurement,
                                 diagnostics, messages, simulation, sinks, headless)
@@ -45,12 +49,14 @@ module                          responsibility
 ``plots``                       matplotlib figures (Agg), ``ax=None``, return the figure
 ``figures``                     every paper-figure analogue and the paper-vs-model table
 ``measured``                    ``analyze`` / ``compare`` of recorded and measured files
+``monitoring``                  ``analyze --envelope`` / ``--runup``: what a recording says
+                                of itself, the model's frequencies, Bode, waterfall
 ``calibration``                 ``calibrate``: measured features, the model's side, least
                                 squares, intervals, identifiability
 ``cli``                         ``spindle-sim`` subcommands (``cli.stiffness``,
                                 ``cli.dynamics``, ``cli.figures``, ``cli.measured``,
                                 ``cli.calibrate``, ``cli.campbell``, ``cli.fig22``,
-                                ``cli.recover``)
+                                ``cli.recover``, ``cli.faults``)
 ``clitools``                    strict JSON (NaN as null), one-line file errors, versions
 ``entry``                       console-script entry points, quiet about stop signals
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache

@@ -14,5 +14,6 @@ module                     responsibility
 ``engine.simulation``      the engine: threads, pacing, messages to a sink
 ``engine.sinks``           the MCAP sink and the background (recording) sink
 ``engine.headless``        the engine at real_time_factor 0: ``simulate`` and ``simulate --out``
+``engine.scenario``        scenario YAML: parsed with lines, validated, played at block boundaries
 =========================  ======================================================================
 """
