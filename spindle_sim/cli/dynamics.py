@@ -213,6 +213,8 @@ def cmd_simulate(args) -> int:
 def _simulate_to_mcap(args) -> int:
     from ..core.params import load_model, validate_run
     from ..engine import headless as H
+    validate_run(1.0 if args.duration_s is None else args.duration_s, args.transient_s,
+                 args.step_s)
     _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
             transient_s='--transient-s', data='--data', output='--output')
     model = load_model(_model_path(args))
@@ -222,7 +224,7 @@ def _simulate_to_mcap(args) -> int:
         scenario, values = H.with_scenario(model, values, args.scenario)
     if args.duration_s is None:
         args.duration_s = scenario.duration_s if scenario else 1.0
-    validate_run(args.duration_s, args.transient_s, args.step_s)
+    validate_run(args.duration_s, None, args.step_s)
     bar, update = progress(100, sys.stderr.isatty() and not args.json, 'recording')
     try:
         out = H.record(model, values, args.out, args.duration_s,
