@@ -9,11 +9,12 @@ import yaml
 from spindle_sim.cli import main
 from spindle_sim.core.params import validate_inputs
 from spindle_sim.core.rotor import rotor_model
-from spindle_sim.interface import TOPICS
+from spindle_sim.interface import SCENARIO_KEYS, TOPICS
 
 from bags import read_bag
 
-TYPES = {t.absolute: t.type for t in TOPICS}
+# (scenario/events only in recordings of a scenario)
+TYPES = {t.absolute: t.type for t in TOPICS if t.key not in SCENARIO_KEYS}
 QOS = {t.absolute: t.qos for t in TOPICS}
 
 

@@ -36,7 +36,7 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             rec.write(key, data, 1_000_000 * k)
     rec.close()
     assert rec.written == 250 and not rec.error and rec.dropped == 0
-    names = {t.key: t.absolute for t in TOPICS}
+    names = {t.key: t.absolute for t in TOPICS if t.key in msgs}
     with AnyReader([Path(rec.path)]) as r:
         counts = {}
         for conn, ts, raw in r.messages():
@@ -44,7 +44,7 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             key = next(k for k, n in names.items() if n == conn.topic)
             assert bytes(raw) == msgs[key]                   # stored as published
             r.deserialize(raw, conn.msgtype)                  # and rosbags decodes it
-        assert counts == {n: 50 for n in names.values()}
+        assert counts == {n: 50 for n in names.values()}   # (nothing on the others)
         qos = {c.topic: str(c.ext.offered_qos_profiles).lower() for c in r.connections}
         assert 'best_effort' in qos['/vibrometer/displacement']     # the sensor-data QoS
         assert 'best_effort' not in qos['/diagnostics']
