@@ -10,6 +10,7 @@ node's first start reaches its first block in seconds:
   ``simulate`` (the RK4 block of the CLI's ``simulate``, ``spectrum``, ``orbit``);
 * the engine (:mod:`spindle_sim.engine`), which the node, ``spindle-sim simulate`` and
   ``simulate --out`` all run: a recording, an analysis and a speed ramp with retunes;
+* the kernels with the external force input of bearing defects (both rotor models);
 * the sweeps (``analysis.sweep``/``dynamics.run_cases``: ``bifurcation``, ``fitmap``,
   ``poincare``) and the fit-design 1X tails;
 
@@ -55,6 +56,20 @@ def warm_engine(model) -> None:
         integ.chunk(2, sync=True)
 
 
+def warm_defects(model, op) -> None:
+    """The kernels with the external force input (a bearing defect of a scenario), both
+    rotor models: otherwise the first defect of a running node would compile them."""
+    import numpy as np
+
+    from .core.rotor import rotor_model
+    for name in ('flexible', 'lumped'):
+        rotor = rotor_model(name, model)
+        system = rotor.build(model, op)
+        y = rotor.equilibrium(system)
+        out = np.empty((2, rotor.n_state))
+        rotor.integrate(y, 1e-5, 2, 0.0, 1000.0, 0.0, system, out, 1, force=np.zeros((2, 4)))
+
+
 def warm_sweeps(model) -> None:
     # analysis.sweep -> dynamics.run_cases (_poincare_cases, poincare_run), then the design
     # runner's tails (_tail_cases); two cases of few revolutions
@@ -71,6 +86,7 @@ def warm() -> list[str]:
     done = []
     for name, run in (('core', lambda: warm_core(model, op)),
                       ('engine (node, simulate, recorder)', lambda: warm_engine(model)),
+                      ('defect forces', lambda: warm_defects(model, op)),
                       ('sweeps', lambda: warm_sweeps(model))):
         run()
         done.append(name)
