@@ -135,3 +135,21 @@ def test_defect_refused():
         bf.make_defect(MODEL, '7009C', 'race', depth_um=1.0)
     with pytest.raises(ValueError, match='slip_percent'):
         bf.make_defect(MODEL, 'rear', 'ball', depth_um=1.0, slip_percent=9)
+
+
+def test_cage_fault_turns_with_the_cage():
+    """A cage fault (one ball held short): a load deficit whose direction turns at FTF."""
+    fs, w = 100000.0, 12000 * RPM
+    cache = bf.KinematicsCache(MODEL, 2 * UM)
+    d = bf.make_defect(MODEL, 'rear', 'cage', depth_um=2.0)
+    f = bf.DefectForce(d, lambda s: cache('right', s)).force(
+        w * np.arange(1, 100001) / fs, np.full(100000, w))
+    mag = np.hypot(f[:, 0], f[:, 1])
+    assert mag.min() > 0.0
+    turns = np.unwrap(np.arctan2(f[:, 1], f[:, 0]))
+    ftf = cache('right', w).frequencies['FTF']
+    assert (turns[-1] - turns[0]) / (2 * math.pi) == pytest.approx(ftf, rel=1e-3)
+    # the deficit is largest in the load zone (the bottom) where the ball carries most
+    bottom = f[:, 1] < -0.9 * mag
+    top = f[:, 1] > 0.9 * mag
+    assert mag[bottom].mean() > mag[top].mean()

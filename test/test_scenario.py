@@ -172,6 +172,9 @@ def test_node_and_simulate_scenario_identical(ctx, tmp_path):
     ev_a = [(t, m.status[0].message) for t, m in other_a['/scenario/events']]
     ev_b = [(t, m.status[0].message) for t, m in other_b['/scenario/events']]
     assert ev_a == ev_b and len(ev_a) == 4
+    # /diagnostics of the recording names the scenario and its step
+    diag = {kv.key: kv.value for kv in other_b['/diagnostics'][-1][1].status[0].values}
+    assert diag['scenario'] == 'identical' and diag['scenario_step'].startswith('3/3 unbalance')
     # the defect shows: the samples differ from a run without it from 0.1 s on
     plain = tmp_path / 'plain.mcap'
     assert main(['simulate', '--speed-rpm', '9000', '--clearance-um', '4', '--interference-um',
