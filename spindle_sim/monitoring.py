@@ -102,11 +102,14 @@ def envelope_analysis(rec, model, band=None, width_hz: float = 4000.0, axis: str
     if band is None:
         f_min = 3.0 * max(targets.values())
         res = model_resonances(m, op)
-        (lo, hi), centre, table = env.choose_band(x, fs, res, f_min, width_hz,
-                                                  _float(info['diagnostics'],
-                                                         'vibrometer.bandwidth_hz', 0.45 * fs))
+        (lo, hi), centre, table, source = env.choose_band(
+            x, fs, res, f_min, width_hz,
+            _float(info['diagnostics'], 'vibrometer.bandwidth_hz', 0.45 * fs))
         note = (f"band around the model's resonance at {centre:.0f} Hz (of "
-                f'{", ".join(f"{c:.0f}" for c, _ in table)} Hz, the one with the most power)')
+                f'{", ".join(f"{c:.0f}" for c, _ in table)} Hz, the one with the most power)'
+                if source == 'model' else
+                f'no model resonance above {f_min:.0f} Hz: the band of the record with the '
+                'most power')
     else:
         lo, hi = band
         centre, table = 0.5 * (lo + hi), []

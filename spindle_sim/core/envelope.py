@@ -4,7 +4,8 @@ monitoring: Randall & Antoni, Rolling element bearing diagnostics -- a tutorial)
 1. Band-pass around a structural resonance that the defect's pulses ring (a zero-phase
    Butterworth, :func:`bandpass`). :func:`choose_band` takes the model's natural frequencies
    above ``3 x`` the highest defect frequency (so that the pulses' sidebands fit) and keeps the
-   one whose band holds the most power in the record: the resonance the record shows most.
+   one whose band holds the most power in the record: the resonance the record shows most
+   (without a model resonance there, the record's own band of most power).
 2. Envelope: the magnitude of the analytic signal (Hilbert transform), mean removed.
 3. Envelope spectrum: Hann-windowed amplitude spectrum of the envelope (:func:`envelope_spectrum`).
 4. Matches (:func:`match_frequencies`): for every characteristic frequency F and harmonic k
@@ -50,24 +51,30 @@ def envelope_spectrum(x: np.ndarray, fs: float, band: tuple) -> tuple:
 
 def choose_band(x: np.ndarray, fs: float, resonances, f_min: float, width: float,
                 f_max: float | None = None) -> tuple:
-    """((lo, hi), centre, table) for the resonance in [f_min, f_max] whose band of ``width``
-    holds the most power of ``x`` (Welch PSD); ValueError when no resonance is in range."""
+    """((lo, hi), centre, table, source) for the resonance in [f_min, f_max] whose band of
+    ``width`` holds the most power of ``x`` (Welch PSD); without a resonance there (a stiff
+    model, measured data), the band of the record's own spectrum with the most power
+    (centres a quarter width apart): ``source`` 'model' or 'record'. ValueError when the band
+    does not fit below f_max."""
     from scipy.signal import welch
     f_max = min(f_max or math.inf, 0.45 * fs)
+    if f_min + width > f_max:
+        raise ValueError(f'a band of {width:g} Hz above {f_min:.0f} Hz (3x the highest defect '
+                         f'frequency) does not fit below {f_max:.0f} Hz; give --band LO-HI')
     cands = sorted({round(float(r), 1) for r in resonances
                     if f_min + 0.5 * width <= r <= f_max - 0.5 * width})
+    source = 'model'
     if not cands:
-        raise ValueError(f'no structural resonance of the model between {f_min + width / 2:.0f}'
-                         f' and {f_max - width / 2:.0f} Hz to band-pass around; give --band '
-                         'LO-HI')
+        cands = list(np.arange(f_min + 0.5 * width, f_max - 0.5 * width + 1e-9, 0.25 * width))
+        source = 'record'
     f, p = welch(np.asarray(x, dtype=float) - np.mean(x), fs, nperseg=min(4096, len(x)))
     df = f[1] - f[0]
     table = []
     for c in cands:
         sel = (f >= c - 0.5 * width) & (f <= c + 0.5 * width)
-        table.append((c, float(p[sel].sum() * df)))
+        table.append((float(c), float(p[sel].sum() * df)))
     centre = max(table, key=lambda r: r[1])[0]
-    return (centre - 0.5 * width, centre + 0.5 * width), centre, table
+    return (centre - 0.5 * width, centre + 0.5 * width), centre, table, source
 
 
 def match_frequencies(f: np.ndarray, amp: np.ndarray, targets: dict, harmonics: int = 3,
