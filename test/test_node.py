@@ -647,7 +647,7 @@ def test_interface_table_is_what_the_node_offers(ctx):
         assert names == {'displacement': '/vibrometer/displacement',
                          'decimated': '/vibrometer/displacement_decimated',
                          'spectrum': '/vibrometer/spectrum', 'diagnostics': '/diagnostics',
-                         'clock': '/clock'}
+                         'clock': '/clock', 'events': '/scenario/events'}
         got = {t.key: qos(t) for t in TOPICS}
         sd = got['displacement']
         assert (sd.reliability, sd.depth, sd.durability) == (
