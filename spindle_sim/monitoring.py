@@ -220,7 +220,10 @@ def runup_analysis(rec, model=None, axis: str = 'x', revolutions: float = 20.0,
     tr = ot.order_track(s.time, x, theta, w, (1.0, 2.0), revolutions)
     crit = ot.find_critical_speeds(tr['speed_rpm'], tr['amplitude'][0], tr['phase_deg'][0],
                                    prominence)
-    direction = ('run-up' if kw[-1] > kw[0] else 'coast-down' if kw[-1] < kw[0]
+    top, bottom = kw.max(), kw.min()
+    direction = ('run-up and coast-down' if top > max(kw[0], kw[-1]) else
+                 'coast-down and run-up' if bottom < min(kw[0], kw[-1]) else
+                 'run-up' if kw[-1] > kw[0] else 'coast-down' if kw[-1] < kw[0]
                  else 'constant speed')
     return {'file': rec.path, 'axis': axis, 'direction': direction,
             'speed_range_rpm': [float(kw.min() / RPM), float(kw.max() / RPM)],
@@ -285,13 +288,17 @@ def waterfall_figure(rec, result: dict, fmax_order: float = 5.0, rows: int = 60,
         fig, ax = plt.subplots(figsize=(9, 5.5), layout='constrained')
     else:
         fig = ax.figure
-    img = np.array(spk)[:, sel] * 1e6
-    ax.pcolormesh(f[sel], spd, np.log10(np.maximum(img, 1e-6)), shading='nearest',
-                  cmap='viridis')
+    img = np.log10(np.maximum(np.array(spk)[:, sel] * 1e6, 1e-6))
+    spd = np.array(spd)
+    monotonic = np.all(np.diff(spd) >= 0) or np.all(np.diff(spd) <= 0)
+    # a run-up and coast-down in one record: rows against time (the speed is not monotonic)
+    rows_y = spd if monotonic else (np.arange(spd.size) * n + nfft // 2) / fs + s.time[0]
+    ax.pcolormesh(f[sel], rows_y, img, shading='nearest', cmap='viridis')
     for o in (1, 2, 3):
-        ax.plot(o * np.array(spd) / 60.0, spd, 'w--', lw=0.6)
+        ax.plot(o * spd / 60.0, rows_y, 'w--', lw=0.6)
     ax.set_xlabel('frequency (Hz); dashed: 1X, 2X, 3X')
-    ax.set_ylabel('speed (rpm)')
+    ax.set_ylabel('speed (rpm)' if monotonic else
+                  f'time (s); speed {spd.min():.0f}-{spd.max():.0f} rpm')
     ax.set_title('waterfall: log10 amplitude (um)')
     return fig
 
