@@ -6,7 +6,8 @@ overrides), the headless recorder (:mod:`spindle_sim.engine.sinks` writes the sa
 into its MCAP files), replay, the docs' topic table and the tests. Names are relative to the
 node's namespace unless they start with ``/``. A new topic is one more :class:`Topic` row.
 
-QoS (REP 2003): every topic is *published* with the system default profile (reliable, keep
+QoS (REP 2003): every topic (but ``scenario/events``, transient local: a late subscriber
+gets the scenario's steps so far) is *published* with the system default profile (reliable, keep
 last, volatile), which serves reliable subscribers (rclpy's and ``ros2 topic echo``'s default)
 and best-effort ones (``qos_profile_sensor_data``) alike. A user changes reliability, history
 and depth per topic with rclpy's QoS overrides, e.g. in a params file::
@@ -102,7 +103,15 @@ TOPICS = (
           'strings, units in the keys', 'rqt_runtime_monitor, Foxglove Diagnostics panel'),
     Topic('clock', '/clock', 'rosgraph_msgs/msg/Clock', Qos(1), 'once per block',
           'simulated time of the last published sample', 'use_sim_time subscribers'),
+    # ground truth of a scenario (scenario_file): one message per step when it takes effect;
+    # transient local so that a late subscriber still gets the steps so far
+    Topic('events', 'scenario/events', 'diagnostic_msgs/msg/DiagnosticArray',
+          Qos(100, 'reliable', 'transient_local'), 'when a scenario step takes effect',
+          'ground truth of a scenario (scenario_file): step, time, values (docs/scenarios.md)',
+          'ros2 topic echo, recordings'),
 )
+# topics only a scenario publishes (recordings without one leave them out)
+SCENARIO_KEYS = ('events',)
 TOPIC = {t.key: t for t in TOPICS}
 STATE_JOINTS = ('spindle', 'target_speed', 'clearance', 'interference', 'unbalance')
 HARMONIC_KEYS = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'phase_2x')
@@ -120,5 +129,11 @@ def topic_by_name(name: str) -> Topic:
     raise KeyError(name)
 
 
+def recorded_keys(keys, scenario: bool) -> tuple:
+    """``keys`` without the scenario's topics when no scenario plays."""
+    return tuple(k for k in keys if scenario or k not in SCENARIO_KEYS)
+
+
 __all__ = ['NODE_NAME', 'FRAME_ID', 'Qos', 'Topic', 'TOPICS', 'TOPIC', 'RECORDABLE',
-           'SYSTEM_DEFAULT_DEPTH', 'STATE_JOINTS', 'HARMONIC_KEYS', 'topic_by_name']
+           'SYSTEM_DEFAULT_DEPTH', 'STATE_JOINTS', 'HARMONIC_KEYS', 'topic_by_name',
+           'SCENARIO_KEYS', 'recorded_keys']

@@ -653,11 +653,13 @@ def test_interface_table_is_what_the_node_offers(ctx):
         names = {t.key: node.pubs[t.key].topic_name for t in TOPICS}
         assert names == {t.key: t.absolute for t in TOPICS}
         assert names['displacement'] == '/vibrometer/displacement'
+        assert names['events'] == '/scenario/events'
         for t in TOPICS:
             # REP 2003: the system default profile (reliable, volatile), overridable
             q = node.pubs[t.key].qos_profile
             assert q.reliability == ReliabilityPolicy.RELIABLE
-            assert q.durability == DurabilityPolicy.VOLATILE
+            assert q.durability == (DurabilityPolicy.TRANSIENT_LOCAL if t.key == 'events'
+                                    else DurabilityPolicy.VOLATILE)    # (events: latched)
             assert offered(q) == t.qos
             info = node.get_publishers_info_by_topic(names[t.key])
             assert info and info[0].topic_type == t.type

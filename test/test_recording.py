@@ -38,7 +38,7 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             rec.write(key, data, 5_000_000 + 1_000_000 * k + (-1) ** j * 3_000_000)
     rec.close()
     assert rec.written == 250 and not rec.error and rec.dropped == 0
-    names = {t.key: t.absolute for t in TOPICS}
+    names = {t.key: t.absolute for t in TOPICS if t.key in msgs}
     with AnyReader([Path(rec.path)]) as r:
         counts = {}
         for conn, ts, raw in r.messages():
@@ -46,7 +46,7 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
             key = next(k for k, n in names.items() if n == conn.topic)
             assert bytes(raw) == msgs[key]                   # stored as published
             r.deserialize(raw, conn.msgtype)                  # and rosbags decodes it
-        assert counts == {names[k]: 50 for k in msgs}
+        assert counts == {names[k]: 50 for k in msgs}      # (nothing on the others)
         qos = {c.topic: str(c.ext.offered_qos_profiles).lower() for c in r.connections}
         assert 'best_effort' not in qos['/vibrometer/displacement']   # REP 2003: reliable
         assert 'best_effort' in qos['/clock']                          # as offered

@@ -87,7 +87,10 @@ class LumpedRotor(RotorModel):
             system, pos, dyn.STEP_SAFETY * sample_period / s) <= 1.0 + 1e-12), most)
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None):
+                  history=None, force=None):
+        if force is not None and force.shape[0]:
+            return dyn.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha,
+                                        *system.kernel_args, out, stride, force, max(1, stride))
         return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
                                    out, stride)
 

@@ -20,7 +20,8 @@ method                     what it gives
 ``check_step`` /           refuse an RK4 step the linearised system cannot take / the number
 ``substeps``               of RK4 steps per sample that it can
 ``integrate``              compiled fixed-step block integrator (releases the GIL); a
-                           multistep one continues from a ``history`` (:meth:`new_history`)
+                           multistep one continues from a ``history`` (:meth:`new_history`);
+                           an optional external bearing force pair per sample (``force=``)
 ``integrators`` /          the integrators a model has (first = its default) / the one this
 ``integrator``             instance runs (``rotor_model(..., integrator=)``)
 ``prepare``                the system made ready to integrate about its rest state (the
@@ -124,10 +125,16 @@ class RotorModel(abc.ABC):
 
     @abc.abstractmethod
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None):
+                  history=None, force=None):
         """Advance ``y`` in place by ``nsteps`` steps; every ``stride``-th state into ``out``.
         ``history`` (of :meth:`new_history`) lets a multistep integrator continue the previous
-        call of a run. Returns (status, steps done); status 0 is ok."""
+        call of a run. Returns (status, steps done); status 0 is ok.
+
+        ``force`` (optional, (rows, 4), N): the external force input, (fx, fy) on the shaft at
+        the front and at the rear bearing, the same taken off that side's outer ring (a
+        bearing's internal force pair, e.g. a defect's, :mod:`.bearing_faults`); row r acts,
+        constant, over steps [r * stride, (r + 1) * stride): one row per output sample. None or
+        no rows: the unforced kernel, bit for bit."""
 
     @abc.abstractmethod
     def good_rows(self, steps: int, stride: int) -> int:
