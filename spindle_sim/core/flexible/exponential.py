@@ -41,13 +41,24 @@ step (or finer) on the physical equations, N evaluated after each, then the Adam
 during a speed ramp therefore restarts the history with the new system's modes; between two
 retunes the gyroscopic change is the last term of N.
 
-Extra forces. Any further force on the rotor enters exactly like the unbalance: a load vector
-(its generalised force, n) whose image Minv (...) in modal coordinates is one more column of
-the input matrix ``P`` (:func:`modal_form` builds ``P`` from the list of input vectors; add the
-new vector there), and a value per step computed in :func:`_inputs` from the time and shaft
-angle (the index of its column in ``u``). A time-dependent force at the bearing stations (bearing
-defects: a vector at each station's nodes, mapped through the reduction basis like the
-unbalance planes) is such an input, and is integrated by the same 4th-order formula.
+Extra forces. A force that depends on the state or is smooth in time enters like the unbalance:
+a load vector (its generalised force, n) whose image Minv (...) in modal coordinates is one more
+column of the input matrix ``P`` (:func:`modal_form` builds ``P`` from the list of input
+vectors), and a value per step computed in :func:`_inputs`, integrated by the same 4th-order
+formula. The external bearing force pair (bearing defects, ``force=`` of the rotor's
+``integrate``: (fx, fy) front and rear, +f on the shaft's bearing rows, -f on the ring) is not
+smooth: its rows are held over each sample (zero-order hold) and its pulses last a few samples,
+so a cubic through its last four values would smear and shift them. Its four columns
+``D = W_v Bd`` (:attr:`ModalForm.D`, ``Bd`` the system's map) are integrated exactly instead,
+as gravity is, piece by piece: over a step of k output steps with rows f_0 .. f_(k-1),
+
+    q(t + h) += a_(k-1),   a_j = e^(z / k) a_(j-1) + (h / k) phi_1(z / k) D f_j,   a_-1 = 0,
+
+the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`,
+:func:`exp_block_forced`). The force is not part of N, so the history is the same with and
+without it (a defect switched on or off needs no fresh start); the RK4 start-up steps add
+``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block_forced``
+does. Without a force (None) the unforced :func:`exp_block` runs, bit for bit as before.
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
@@ -143,6 +154,9 @@ class ModalForm:
     Kc: np.ndarray            # (4, 4) ring tangent stiffness at rest
     speed: float              # w_s of the linear part
     residual_rate: float      # 1/s: the explicit part's largest rate (see step_allowed)
+    # (m, 4) complex: modal image of the external bearing force pair (``FlexSystem.Bd``), None
+    # for a system without it
+    D: np.ndarray | None = None
     _coef: dict = field(default_factory=dict, compare=False, repr=False)
 
     def kernel_args(self, dt: float) -> tuple:
@@ -166,6 +180,25 @@ class ModalForm:
             if len(self._coef) > 16:
                 self._coef.clear()
             self._coef[dt] = c
+        return c
+
+    def force_args(self, dt: float, k: int) -> tuple:
+        """(e1, C) of the external force over a step ``dt`` made of ``k`` output steps, each
+        with its own held force row f_j: its contribution to q is a_(k-1), a_j = e1 a_(j-1) +
+        C f_j (a_-1 = 0), e1 = e^(z / k) (2m), C = (dt / k) phi_1(z / k) D (4, 2m): exact for
+        a force constant over each output step (the zero-order hold of the rows)."""
+        key = ('force', dt, k)
+        c = self._coef.get(key)
+        if c is None:
+            if self.D is None:
+                raise ValueError('this modal form has no external force input (its system has '
+                                 'no Bd)')
+            z = self.lam * dt / k
+            e1 = np.exp(z)
+            C = (dt / k) * _phi(z, 1)[1][:, None] * self.D           # (m, 4)
+            c = (np.ascontiguousarray(np.concatenate([e1.real, e1.imag])),
+                 np.ascontiguousarray(np.concatenate([C.real.T, C.imag.T], axis=1)))
+            self._coef[key] = c
         return c
 
     def dense_args(self, dt: float, k: int) -> tuple:
@@ -235,6 +268,8 @@ def modal_form(system, rest: np.ndarray) -> ModalForm:
     pg = Wv @ system.bg
     AG = system.AG_T.T
     PG = -(Wv @ AG)
+    Bd = getattr(system, 'Bd', None)
+    D = None if Bd is None else np.ascontiguousarray(Wv @ Bd)
     # check: the kept modes rebuild the identity on real states
     err = np.max(np.abs((Y @ Wk).real - np.eye(2 * n)))
     if not err < 1e-6:
@@ -246,7 +281,7 @@ def modal_form(system, rest: np.ndarray) -> ModalForm:
     return ModalForm(lam=lam[keep], Y=np.ascontiguousarray(Y), W=np.ascontiguousarray(Wk),
                      P=np.ascontiguousarray(P), pg=pg, PG=np.ascontiguousarray(PG),
                      Kc=np.ascontiguousarray(Kc[r:, r:]), speed=float(system.speed),
-                     residual_rate=rate)
+                     residual_rate=rate, D=D)
 
 
 class History:
@@ -556,6 +591,163 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     return STATUS_OK, (nsteps // kd) * kd
 
 
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _held(bg, Bf, force, row, bgf):
+    """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
+    f0 = force[row, 0]
+    f1 = force[row, 1]
+    f2 = force[row, 2]
+    f3 = force[row, 3]
+    for j in range(bg.shape[0]):
+        bgf[j] = bg[j] + Bf[j, 0] * f0 + Bf[j, 1] * f1 + Bf[j, 2] * f2 + Bf[j, 3] * f3
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _forced_parts(force, o0, kd, hold, e1, C, fa):
+    """fa[j] (2m): the held force's exact contribution to q from the step's start to its
+    output step j + 1 (``ModalForm.force_args``), for the step whose first output step is
+    ``o0``."""
+    m = fa.shape[1] // 2
+    rows = force.shape[0]
+    for j in range(kd):
+        row = min((o0 + j) // hold, rows - 1)
+        f0 = force[row, 0]
+        f1 = force[row, 1]
+        f2 = force[row, 2]
+        f3 = force[row, 3]
+        for k in range(m):
+            ar = C[0, k] * f0 + C[1, k] * f1 + C[2, k] * f2 + C[3, k] * f3
+            ai = C[0, m + k] * f0 + C[1, m + k] * f1 + C[2, m + k] * f2 + C[3, m + k] * f3
+            if j > 0:
+                pr = fa[j - 1, k]
+                pi = fa[j - 1, m + k]
+                ar += e1[k] * pr - e1[m + k] * pi
+                ai += e1[k] * pi + e1[m + k] * pr
+            fa[j, k] = ar
+            fa[j, m + k] = ai
+
+
+@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
+def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l,
+                     tab_r, out, stride, mf, N, q, meta, boot, dense, force, hold, Bf, fargs):
+    """:func:`exp_block` with the external bearing force pair ``force`` (rows, 4), row r held
+    over output steps [r * hold, (r + 1) * hold) (``..dynamics`` explains it; ``Bf`` the
+    system's ``Bd``, (n, 4)). The start-up's RK4 steps add ``Bf f`` to their constant load, one
+    output step at a time; an Adams step and its dense outputs add the force exactly
+    (``fargs`` = (e1, C) of :meth:`ModalForm.force_args`, the force constant over each output
+    step). The force is not part of N: the history (the contact's residual, unbalance,
+    gyroscopic change) is the same as without it, a force switched on or off needs no fresh
+    start."""
+    Ed, Bdn, cgd = dense
+    e1, C = fargs
+    kd = Ed.shape[0] + 1
+    qd = np.empty(q.shape[0])
+    fa = np.empty((kd, q.shape[0]))
+    E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
+                                     mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
+    YT = mf[MF_YT]
+    m2 = y.shape[0]
+    n = m2 // 2
+    r = n - 4
+    mq = q.shape[0]
+    rows = force.shape[0]
+    u = np.empty(P.shape[0])
+    k1 = np.empty(m2)
+    k2 = np.empty(m2)
+    k3 = np.empty(m2)
+    k4 = np.empty(m2)
+    tmp = np.empty(m2)
+    acc = np.empty(n)
+    bgf = bg.copy()
+    AT, g = kr._operator(AKCT, AGT, omega, alpha)
+    good = y.copy()
+    gyro = alpha != 0.0 or omega != ws
+    head = meta[1]
+    if meta[0] == 0:
+        _project(y, W, q)
+        _nonlinear(y, n, math.cos(phase0), math.sin(phase0), omega, alpha, p, tab_l, tab_r,
+                   P, PG, Kc, ws, u, N, head)
+        meta[0] = 1
+    count = 0
+    k_out = 0
+    c0 = math.cos(phase0)
+    s0 = math.sin(phase0)
+    cf, sf = _small_rotation(omega * dt)
+    booting = meta[0] < 4
+    base = dt / kd                      # output step
+    for i in range(nsteps // kd):
+        t1 = (i + 1) * dt
+        o0 = i * kd
+        if booting:
+            # start-up: RK4 output steps of ``base``, each with its held row
+            for j in range(kd):
+                _held(bg, Bf, force, min((o0 + j) // hold, rows - 1), bgf)
+                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
+                           AGT, bgf, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+                if j < kd - 1 and stride > 0:
+                    count += 1
+                    if count == stride:
+                        out[k_out, :] = y
+                        k_out += 1
+                        count = 0
+            _project(y, W, q)
+        else:
+            _forced_parts(force, o0, kd, hold, e1, C, fa)
+            if kd > 1 and stride > 0:
+                # the dense outputs inside this step (history row ``head`` is its start)
+                for j in range(kd - 1):
+                    count += 1
+                    if count == stride:
+                        _dense(q, Ed, Bdn, cgd, N, head, j, qd)
+                        for k in range(mq):
+                            qd[k] += fa[j, k]
+                        _state(qd, YT, out[k_out])
+                        k_out += 1
+                        count = 0
+            _adams(q, E, B, cg, N, head)
+            for k in range(mq):
+                q[k] += fa[kd - 1, k]
+            _rows(q, Y, r, r + 4, y)
+            if gyro:
+                _rows(q, Y, n, m2, y)
+        # the shaft angle at the step's end
+        if (i + 1) % kr.RESYNC == 0 or alpha != 0.0:
+            ph = phase0 + omega * t1 + 0.5 * alpha * t1 * t1
+            c0 = math.cos(ph)
+            s0 = math.sin(ph)
+        else:
+            c_ = c0 * cf - s0 * sf
+            s0 = s0 * cf + c0 * sf
+            c0 = c_
+        head = (head + 1) % 4
+        _nonlinear(y, n, c0, s0, omega + alpha * t1, alpha, p, tab_l, tab_r, P, PG, Kc, ws, u,
+                   N, head)
+        if booting:
+            meta[0] += 1
+            booting = meta[0] < 4
+        if stride > 0:
+            count += 1
+        done = (i + 1) * kd
+        checking = done % kr.CHECK == 0 or done + kd > nsteps
+        emit = stride > 0 and count == stride
+        if (checking or emit) and meta[0] >= 4:
+            _state(q, YT, y)
+        if checking:
+            st = kr._status(y, p, n)
+            if st != STATUS_OK:
+                y[:] = good
+                meta[0] = 0
+                meta[1] = head
+                return st, done
+            good[:] = y
+        if emit:
+            out[k_out, :] = y
+            k_out += 1
+            count = 0
+    meta[1] = head
+    return STATUS_OK, (nsteps // kd) * kd
+
+
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, tab_l,
                      tab_r, section, extrema, mf, boot):
@@ -726,17 +918,27 @@ def dense_factor(system, modal: ModalForm, rest, dt: float) -> tuple[int, str]:
 
 
 def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out, stride,
-              history: History | None = None, dense: int = 1):
+              history: History | None = None, dense: int = 1, force=None, hold: int = 1):
     """:func:`exp_block` on ``system`` with ``modal`` and ``history`` (a fresh start when None
     or not valid for this call); with ``dense`` k > 1 each step is k steps ``dt`` long, the
-    states in between its dense output (``nsteps`` a multiple of k). (status, steps done)."""
+    states in between its dense output (``nsteps`` a multiple of k). ``force`` (rows, 4): the
+    external bearing force pair, row r held over steps [r * hold, (r + 1) * hold) of ``dt``
+    (:func:`exp_block_forced`); None: :func:`exp_block`, bit for bit as without the input.
+    (status, steps done)."""
     h = dt * dense
     mf = modal.kernel_args(h)
     hist = History() if history is None else history
     hist.arrays_for(system, modal.lam.size, h, y, phase0, omega)
-    st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride,
-                         mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
-                         modal.dense_args(h, dense))
+    if force is None:
+        st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out,
+                             stride, mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
+                             modal.dense_args(h, dense))
+    else:
+        st, done = exp_block_forced(
+            y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride, mf, hist.N,
+            hist.q, hist.meta, boot_substeps(dt), modal.dense_args(h, dense),
+            np.ascontiguousarray(force, dtype=float), max(1, int(hold)), system.Bd,
+            modal.force_args(h, dense))
     T = nsteps * dt
     hist.record(system, h, y, phase0 + omega * T + 0.5 * alpha * T * T, omega + alpha * T,
                 st == STATUS_OK)
@@ -750,4 +952,5 @@ def poincare(y, dt, omega, phase0, n_rev, n_skip, system, modal: ModalForm, sect
 
 
 __all__ = ['ModalForm', 'History', 'modal_form', 'adams_weights', 'integrate', 'poincare',
-           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_poincare_run']
+           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_block_forced',
+           'exp_poincare_run']

@@ -603,18 +603,21 @@ class FlexibleRotor(RotorModel):
                   history=None, force=None):
         if force is not None and not force.shape[0]:
             force = None
-        if force is not None:       # (the merge: the exponential kernels take no force yet)
-            return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
-                                       out, stride, force, max(1, stride), system.Bd)
         if self.runs_exponential(system, dt):
             # the longer step: in runs that carry a history (the engine's), at the system's own
-            # constant speed (where it was checked), not in a ramp
+            # constant speed (where it was checked), not in a ramp, and not with an external
+            # force (its check ran without one; with a defect's pulses the 20 us step is 1.5e-4
+            # of the orbit off RK4 at 1 us, the 10 us one 1.0e-5: test_exponential_forced)
             k = (self.internal_step(system, dt)[0] if history is not None and alpha == 0.0
-                 and omega == system.speed else 1)
+                 and omega == system.speed and force is None else 1)
             if nsteps % k:
                 k = 1
             return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
-                                  self.modal(system), out, stride, history, k)
+                                  self.modal(system), out, stride, history, k, force,
+                                  max(1, stride))
+        if force is not None:
+            return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
+                                       out, stride, force, max(1, stride), system.Bd)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
