@@ -274,10 +274,11 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float):
     rest = rotor.equilibrium(system)
     sub = rotor.substeps(system, rest, 1.0 / fs, MAX_SUBSTEPS)   # the node's
     dt = 1.0 / (fs * sub)
+    system = rotor.prepare(system, rest, dt)       # (the exponential integrator's modes, step)
     y = rest.copy()
     states = np.empty((i1, rotor.n_state))
     status, done = rotor.integrate(y, dt, i1 * sub, 0.0, target.op.speed, 0.0,
-                                   system, states, sub)
+                                   system, states, sub, rotor.new_history())
     if status != 0:
         raise rotor.diverged(status, done * dt, y)
     pos = rotor.probe(states, station) - rotor.probe(rest[None, :], station)
