@@ -397,6 +397,17 @@ class FlexibleRotor(RotorModel):
         self._size_model = model
         self._dof_names = None
 
+    def __getstate__(self):
+        """Pickled (Dask workers) without its lock and its cache of modal forms."""
+        state = dict(self.__dict__)
+        state['_modal'] = collections.OrderedDict()
+        del state['_modal_lock']
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._modal_lock = threading.Lock()
+
     @property
     def dof_names(self) -> tuple:
         """The coordinates' names; counted (a reduction at the nominal point) on first use, not
