@@ -238,7 +238,9 @@ def test_spectrum_1x_matches_core_offline(ctx, model, tmp_path):
     system = rotor.build(model, op)
     states = np.empty((150000, rotor.n_state))
     y = rotor.equilibrium(system)
-    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1)[0] == 0
+    system = rotor.prepare(system, y, 1e-5)     # as the node's worker: modes, internal step
+    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1,
+                           rotor.new_history())[0] == 0
     probe = rotor.probe(states)
     idx = ns // NS - 1
     keep = idx < len(probe)
