@@ -453,6 +453,17 @@ class FlexibleRotor(RotorModel):
         self._size = None
         self._dof_names = None
 
+    def __getstate__(self):
+        """Pickled (Dask workers) without its lock and its cache of modal forms."""
+        state = dict(self.__dict__)
+        state['_modal'] = collections.OrderedDict()
+        del state['_modal_lock']
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._modal_lock = threading.Lock()
+
     def _nominal(self) -> tuple[int, int]:
         """(coordinates, shaft modes kept) at the nominal point; counted (a reduction) on first
         use, not by the constructor: checking a station name needs no reduction."""
