@@ -68,16 +68,20 @@ def warm_engine(model) -> None:
 
 def warm_defects(model, op) -> None:
     """The kernels with the external force input (a bearing defect of a scenario), both
-    rotor models: otherwise the first defect of a running node would compile them."""
+    rotor models, the flexible one with both integrators: otherwise the first defect of a
+    running node would compile them."""
     import numpy as np
 
     from .core.rotor import rotor_model
-    for name in ('flexible', 'lumped'):
-        rotor = rotor_model(name, model)
+    for name, integrator in (('flexible', 'exponential'), ('flexible', 'rk4'),
+                             ('lumped', 'auto')):
+        rotor = rotor_model(name, model, integrator)
         system = rotor.build(model, op)
         y = rotor.equilibrium(system)
+        system = rotor.prepare(system, y)
         out = np.empty((2, rotor.n_state))
-        rotor.integrate(y, 1e-5, 2, 0.0, 1000.0, 0.0, system, out, 1, force=np.zeros((2, 4)))
+        rotor.integrate(y, 1e-5, 2, 0.0, system.speed, 0.0, system, out, 1,
+                        rotor.new_history(), force=np.zeros((2, 4)))
 
 
 def warm_sweeps(model) -> None:
