@@ -199,3 +199,53 @@ def test_zero_force_is_the_unforced_run(model, rotor, k):
             assert st == 0
         runs.append(out)
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+SCENARIO = """\
+name: forced-engine
+duration_s: 0.2
+parameters:
+  speed_rpm: 10000.0
+steps:
+  - at_s: 0.02
+    defect: {bearing: 7009C, location: outer, depth_um: 5.0, width_mm: 1.0}
+"""
+
+
+def test_a_defect_scenario_in_the_engine_both_integrators(model, tmp_path):
+    """The engine plays a defect scenario (the defect from 0.02 s, chunks cut at the step) on
+    the exponential default and on RK4, both at 100 kHz with the same force rows: within the
+    RK4's own error at 10 us of each other (measured 1.6e-5 of the orbit range), and the defect's
+    response (forced minus the same run without it, 2.9 % of the orbit range) within 3e-3 of
+    its range (measured 5.6e-4)."""
+    from spindle_sim.engine import headless as H
+    from spindle_sim.engine.integrator import Integrator
+    path = tmp_path / 's.yaml'
+    path.write_text(SCENARIO)
+    runs = {}
+    for integrator in ('exponential', 'rk4'):
+        for defect in (True, False):
+            values = H.values_for(model, clearance_um=4.0, interference_um=10.0,
+                                  integrator=integrator)
+            scenario, values = H.with_scenario(model, values, str(path))
+            rotor = rotor_model('flexible', model, integrator)
+            integ = Integrator(values, model, rotor, H.StderrLog(False), None,
+                               scenario if defect else None)
+            total = int(round(0.2 * integ.fs))
+            xy, done = [], 0
+            while done < total:
+                blk = integ.chunk(1, sync=True)
+                assert blk.diverged is None
+                xy.append(rotor.probe(blk.states, integ.station))
+                done += blk.states.shape[0]
+            runs[integrator, defect] = np.concatenate(xy)[:total]
+    h = len(runs['rk4', True]) // 2
+    ref = runs['rk4', True][h:]
+    err = np.sqrt(np.mean((runs['exponential', True][h:] - ref) ** 2)) / np.ptp(ref, 0).max()
+    assert err <= 3e-5, err
+    d_ref = ref - runs['rk4', False][h:]
+    d_exp = runs['exponential', True][h:] - runs['exponential', False][h:]
+    scale = np.ptp(d_ref, axis=0).max()
+    assert scale > 1e-2 * np.ptp(ref, axis=0).max()
+    e_d = np.sqrt(np.mean((d_exp - d_ref) ** 2)) / scale
+    assert e_d <= 3e-3
