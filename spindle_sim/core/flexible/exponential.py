@@ -56,9 +56,11 @@ as gravity is, piece by piece: over a step of k output steps with rows f_0 .. f_
 
 the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`,
 :func:`exp_block_forced`). The force is not part of N, so the history is the same with and
-without it (a defect switched on or off needs no fresh start); the RK4 start-up steps add
-``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block_forced``
-does. Without a force (None) the unforced :func:`exp_block` runs, bit for bit as before.
+without it (a defect switched on or off needs no fresh start at the same step); the RK4
+start-up steps add ``Bd f`` of their output step's row to their constant load, as
+``kernels.rk4_block_forced`` does. Without a force (None) the unforced :func:`exp_block` runs,
+bit for bit as before. (The rotor runs a forced call on the short step: see
+``FlexibleRotor.integrate``.)
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
