@@ -238,7 +238,9 @@ def test_spectrum_1x_matches_core_offline(ctx, model, tmp_path):
     system = rotor.build(model, op)
     states = np.empty((150000, rotor.n_state))
     y = rotor.equilibrium(system)
-    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1)[0] == 0
+    system = rotor.prepare(system, y, 1e-5)     # as the node's worker: modes, internal step
+    assert rotor.integrate(y, 1e-5, len(states), 0.0, op.speed, 0.0, system, states, 1,
+                           rotor.new_history())[0] == 0
     probe = rotor.probe(states)
     idx = ns // NS - 1
     keep = idx < len(probe)
@@ -653,11 +655,13 @@ def test_interface_table_is_what_the_node_offers(ctx):
         names = {t.key: node.pubs[t.key].topic_name for t in TOPICS}
         assert names == {t.key: t.absolute for t in TOPICS}
         assert names['displacement'] == '/vibrometer/displacement'
+        assert names['events'] == '/scenario/events'
         for t in TOPICS:
             # REP 2003: the system default profile (reliable, volatile), overridable
             q = node.pubs[t.key].qos_profile
             assert q.reliability == ReliabilityPolicy.RELIABLE
-            assert q.durability == DurabilityPolicy.VOLATILE
+            assert q.durability == (DurabilityPolicy.TRANSIENT_LOCAL if t.key == 'events'
+                                    else DurabilityPolicy.VOLATILE)    # (events: latched)
             assert offered(q) == t.qos
             info = node.get_publishers_info_by_topic(names[t.key])
             assert info and info[0].topic_type == t.type

@@ -111,6 +111,10 @@ class FlexSystem:
     cutoff_hz: float = 0.0
     n_modes: int = 0              # shaft modes kept (below the cutoff)
     n_corrections: int = 0        # static-correction vectors
+    # (n, 4) the bearing force pair (front x, y, rear x, y: +f on the shaft at the side's bearing
+    # rows, -f on its outer ring) as accelerations: the external force input of
+    # kernels.rk4_block_forced (the rows' forces are in the span of the ring static modes Psi)
+    Bd: np.ndarray | None = None
     # the exponential integrator's modal form (:func:`.exponential.modal_form`) about the rest
     # state, made by FlexibleRotor.prepare; None: not made yet; a str: refused (why), RK4 runs
     modal: object = None
@@ -248,6 +252,22 @@ def _probe_rows(full: FullSystem, geometry: Geometry) -> dict:
     return rows
 
 
+def _bearing_pair(full: FullSystem, geometry: Geometry) -> np.ndarray:
+    """(n_full, 4) loads of a unit bearing force pair per side and axis: +1 shared evenly by
+    the side's bearing rows on the shaft, -1 on its outer ring."""
+    rotor = full.rotor
+    F = np.zeros((full.M.shape[0], 4))
+    for s, side in enumerate(SIDES):
+        rows = geometry.bearings[side]
+        for zr in rows:
+            node = rotor.mesh.node_at(zr)
+            for w in (fe.X, fe.Y):
+                F[rotor.dof(node, w), 2 * s + w] += 1.0 / len(rows)
+        for w in (fe.X, fe.Y):
+            F[full.ring[2 * s + w], 2 * s + w] -= 1.0
+    return F
+
+
 def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = True,
            n_modes: int | None = None) -> FlexSystem:
     """The reduced system (see the module docstring) at ``speed`` with ``supports``; ``n_modes``
@@ -283,6 +303,7 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
     Minv = np.linalg.inv(M)
     Bring = np.zeros((nr, 4))
     Bring[nq:, :] = np.eye(4)                         # ring coordinates are physical
+    Bd = Minv @ (T.T @ _bearing_pair(full, geometry))
     law = contact_law(model)
     k, n_exp, gc, hc, nb, series = law
     p = np.zeros(len(kr.P_NAMES))
@@ -298,8 +319,9 @@ def reduce(model, geometry: Geometry, supports, speed: float, tables: bool = Tru
     return FlexSystem(
         params=p, AKC_T=np.ascontiguousarray((Minv @ np.hstack([K, C])).T),
         AG_T=np.ascontiguousarray((Minv @ G).T), bg=Minv @ f_g, Bu=np.ascontiguousarray(Minv @ U),
-        Bb=np.ascontiguousarray(Minv @ Bring), tab_l=tabs[0], tab_r=tabs[1], speed=speed, M=M,
-        K=K, C=C, G=G, f_g=f_g, probes={name: r @ T for name, r in rows.items()}, law=law,
+        Bb=np.ascontiguousarray(Minv @ Bring), Bd=np.ascontiguousarray(Bd), tab_l=tabs[0],
+        tab_r=tabs[1], speed=speed, M=M, K=K, C=C, G=G, f_g=f_g,
+        probes={name: r @ T for name, r in rows.items()}, law=law,
         clearances=tuple(sp.clearance for sp in supports), supports=tuple(supports),
         cutoff_hz=geometry.cutoff_hz, n_modes=n_modes, n_corrections=n_corr)
 
@@ -430,6 +452,17 @@ class FlexibleRotor(RotorModel):
         self._size_model = model
         self._size = None
         self._dof_names = None
+
+    def __getstate__(self):
+        """Pickled (Dask workers) without its lock and its cache of modal forms."""
+        state = dict(self.__dict__)
+        state['_modal'] = collections.OrderedDict()
+        del state['_modal_lock']
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._modal_lock = threading.Lock()
 
     def _nominal(self) -> tuple[int, int]:
         """(coordinates, shaft modes kept) at the nominal point; counted (a reduction) on first
@@ -578,16 +611,24 @@ class FlexibleRotor(RotorModel):
                                                      '(prepare with dt decides)'))
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None):
+                  history=None, force=None):
+        if force is not None and not force.shape[0]:
+            force = None
         if self.runs_exponential(system, dt):
             # the longer step: in runs that carry a history (the engine's), at the system's own
-            # constant speed (where it was checked), not in a ramp
+            # constant speed (where it was checked), not in a ramp, and not with an external
+            # force (its check ran without one; with a defect's pulses the 20 us step is 1.5e-4
+            # of the orbit off RK4 at 1 us, the 10 us one 1.0e-5: test_exponential_forced)
             k = (self.internal_step(system, dt)[0] if history is not None and alpha == 0.0
-                 and omega == system.speed else 1)
+                 and omega == system.speed and force is None else 1)
             if nsteps % k:
                 k = 1
             return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
-                                  self.modal(system), out, stride, history, k)
+                                  self.modal(system), out, stride, history, k, force,
+                                  max(1, stride))
+        if force is not None:
+            return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
+                                       out, stride, force, max(1, stride), system.Bd)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
