@@ -1,6 +1,8 @@
 # Physical data of the paper's motorized spindle (HT-170-20000-11), in SI units.
-# Every value carries its source. "paper" = the source paper (shared/seed), "notes" = its
-# reading notes, "calibrated" = fitted to a number the paper prints (see MODEL.md, Calibration).
+# Every value carries its source. "paper" = the source paper, "Research for the bearing fit
+# effect on the vibration characteristics of spindle rotor-bearing system", "notes" = reading
+# notes on it (published ranges and catalogue data, cited where used), "calibrated" = fitted
+# to a number the paper prints (see MODEL.md, Calibration).
 # This file is the single source of these numbers: spindle_sim.core.params.load_model() reads it.
 
 materials:

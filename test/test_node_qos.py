@@ -23,7 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
 
-from spindle_sim.interface import TOPICS
+from spindle_sim.interface import SCENARIO_KEYS, TOPICS
 from spindle_sim.ros import messages as msgs
 from spindle_sim.ros.types import message_class
 
@@ -52,7 +52,8 @@ class DefaultQosListener(Node):
 
     def __init__(self, context):
         super().__init__('default_qos_listener', context=context)
-        self.counts = {t.key: 0 for t in TOPICS}
+        # (a scenario's topics publish only when one plays; subscribed to, not counted)
+        self.counts = {t.key: 0 for t in TOPICS if t.key not in SCENARIO_KEYS}
         self.incompatible = []
         for t in TOPICS:
             cb = SubscriptionEventCallbacks(
@@ -62,7 +63,8 @@ class DefaultQosListener(Node):
                                      event_callbacks=cb)
 
     def _got(self, key):
-        self.counts[key] += 1
+        if key in self.counts:
+            self.counts[key] += 1
 
 
 def test_default_qos_subscribers_get_every_topic(ctx, tmp_path):

@@ -20,9 +20,10 @@ from test_node import NS, spin_until, start, stop
 
 from bags import read_bag
 
-from spindle_sim.interface import TOPICS as TABLE  # noqa: E402
+from spindle_sim.interface import SCENARIO_KEYS, TOPICS as TABLE  # noqa: E402
 
-TOPICS = {t.absolute: t.type for t in TABLE}
+# (without a scenario its topics are not recorded)
+TOPICS = {t.absolute: t.type for t in TABLE if t.key not in SCENARIO_KEYS}
 
 
 def _rosbags_samples(path):

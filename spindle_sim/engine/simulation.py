@@ -47,6 +47,8 @@ DEC_PAUSE_S = 0.001            # the sampled streams go out once per this much w
 DEC_CATCHUP = 3.0              # ... each at most this many times its rate's share (catch-up)
 DEC_QUEUE_S = 5.0              # decimated samples waiting to be sent, paced, at most (seconds)
 DEC_QUEUE_MIN = 4096           # ... and as fast as possible (samples)
+DRAIN_WAIT_S = 0.5             # at the stop, how long the decimated thread waits for the last
+                               # published block before it sends what is queued up to it
 
 
 class Simulation:
@@ -82,6 +84,7 @@ class Simulation:
         self._stop = threading.Event()
         self._rtf_changed = threading.Event()
         self._chunks = queue.Queue(maxsize=QUEUE_CHUNKS)
+        self._published_all = threading.Event()     # the publish thread has ended
         self._dec_queue = collections.deque()    # (ready index, index, x, y) to send, paced
         self._dec_cv = threading.Condition()
         self._lock = threading.Lock()
@@ -250,14 +253,17 @@ class Simulation:
 
     def _publish_loop(self) -> None:
         os_thread_name('spindle.publish')
-        while not self._stop.is_set():
-            try:
-                blk = self._chunks.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self._measured(blk)
-            if not self._emit(blk, paced=True):
-                return
+        try:
+            while not self._stop.is_set():
+                try:
+                    blk = self._chunks.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                self._measured(blk)
+                if not self._emit(blk, paced=True):
+                    return
+        finally:
+            self._published_all.set()           # the decimated thread's drain may begin
 
     def _measured(self, blk) -> None:
         if blk.changes:
@@ -434,6 +440,29 @@ class Simulation:
                 self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
             if rtf > 0:
                 time.sleep(DEC_PAUSE_S)
+        self._drain_decimated()
+
+    def _drain_decimated(self) -> None:
+        """At the stop: what is queued of the samples already published goes out (a recording
+        then holds the decimated stream up to its last published sample, however far the
+        decimated thread was behind)."""
+        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
+        self._published_all.wait(DRAIN_WAIT_S)
+        with self._lock:
+            last = self.stats['published_index']
+        with cv:
+            group = []
+            while q and q[0][0] <= last:
+                group.append(q.popleft())
+        try:
+            for ready, k, x, y, key in group:
+                self.sink.write(key, self.v3(ns(k), x, y), ns(ready))
+        except Exception as exc:
+            if self._sink_failed(exc):
+                return
+            raise
+        with self._lock:
+            self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
 
     def _write_events(self, events) -> None:
         """Each scenario action that took effect at this chunk's start, stamped with its
