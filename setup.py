@@ -24,8 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'spindle-sim = spindle_sim.cli:main',
-            'spindle_node = spindle_sim.entry:node',
-            'spindle_replay = spindle_sim.entry:replay',
+            'spindle_node = spindle_sim.ros.entry:node',
+            'spindle_replay = spindle_sim.ros.entry:replay',
         ],
     },
 )

@@ -36,7 +36,7 @@ def node_messages(seconds: float, rotor: str | None) -> list:
     """(simulated ns, topic key, CDR bytes) of ``seconds`` of the node's default run."""
     from spindle_sim.core.params import load_model
     from spindle_sim.engine import settings as S
-    from spindle_sim.engine.simulation import Simulation
+    from spindle_sim.engine.pipeline import Simulation
 
     class Log:
         def __getattr__(self, name):

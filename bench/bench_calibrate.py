@@ -79,7 +79,7 @@ def holdout_lines(rows):
 def one_run_seconds(d, path, repeats=3):
     """Seconds of one model run: one record's features simulated once (1 thread), the best of
     ``repeats`` (the machine is shared)."""
-    from spindle_sim import calibration as C
+    from spindle_sim.features.calibrate import compute as C
     from spindle_sim.core.params import load_model, validate_inputs
     from spindle_sim.core.rotor import rotor_model
     from spindle_sim.engine import headless as H

@@ -29,7 +29,7 @@ from bench_node import started_node  # noqa: E402
 def in_process(rpm: float, target: float) -> str:
     from spindle_sim.core.params import load_model
     from spindle_sim.engine import headless as H
-    from spindle_sim.engine.simulation import Simulation
+    from spindle_sim.engine.pipeline import Simulation
 
     class Sink:
         def write(self, *a):

@@ -18,9 +18,9 @@ sys.path.insert(0, os.path.join(HERE, '..'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 from spindle_sim.core.params import load_model  # noqa: E402
-from spindle_sim.design import grid as gr  # noqa: E402
-from spindle_sim.design import runner  # noqa: E402
-from spindle_sim.design.store import ResultStore, fingerprint, rows_to_csv  # noqa: E402
+from spindle_sim.features.design import grid as gr  # noqa: E402
+from spindle_sim.features.design import runner  # noqa: E402
+from spindle_sim.features.design.store import ResultStore, fingerprint, rows_to_csv  # noqa: E402
 
 
 def timed_run(model, grid, settings, **kw):

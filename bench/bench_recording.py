@@ -35,7 +35,7 @@ def main() -> int:
     args = ap.parse_args()
     from spindle_sim.core.params import load_model
     from spindle_sim.engine.headless import record, values_for
-    from spindle_sim.measured import load
+    from spindle_sim.features.measured.compute import load
     with tempfile.TemporaryDirectory() as tmp:
         model = load_model()
         values = values_for(model, speed_rpm=10000.0, clearance_um=4.0, interference_um=10.0)

@@ -87,7 +87,7 @@ def warm_defects(model, op) -> None:
 def warm_sweeps(model) -> None:
     # analysis.sweep -> dynamics.run_cases (_poincare_cases, poincare_run), then the design
     # runner's tails (_tail_cases); two cases of few revolutions
-    from .design.runner import Settings, evaluate_batch
+    from .features.design.runner import Settings, evaluate_batch
     evaluate_batch(model, [(10000.0, 2.0, 10.0), (10000.0, 6.0, 10.0)],
                    Settings(n_rev=22, n_skip=2, tail_revs=1, samples_per_rev=16))
 

@@ -193,8 +193,8 @@ def test_on_a_dask_cluster_the_same_fit(records, capsys, tmp_path):
 def test_the_command_line_spells_out_the_compute_modules_names():
     """cli.calibrate lists the parameters and features without importing the compute module
     (a quick --help): the two lists must agree."""
-    from spindle_sim import calibration as C
-    from spindle_sim.cli import calibrate as cli
+    from spindle_sim.features.calibrate import compute as C
+    from spindle_sim.features.calibrate import cli
     assert cli.PARAM_NAMES == tuple(C.PARAMS)
     assert cli.FEATURE_NAMES == C.FEATURES
 
@@ -230,7 +230,7 @@ def test_a_near_null_direction_is_reported_with_more_features_than_parameters():
     only (a stand-in for the model: every physical case tried, e.g. both from 1X amplitudes at
     1000 and 1500 rpm, is separable, smallest / largest singular value 0.13 to 0.54), four
     features for two parameters, so the count rule does not apply."""
-    from spindle_sim import calibration as C
+    from spindle_sim.features.calibrate import compute as C
     from spindle_sim.core.params import RPM, OperatingPoint
     from spindle_sim.engine import headless as H
     from spindle_sim.engine import settings as S

@@ -8,7 +8,7 @@ import json
 import pytest
 import yaml
 
-from spindle_sim import calibration as C
+from spindle_sim.features.calibrate import compute as C
 from spindle_sim.cli import main
 from spindle_sim.core.params import GMM, config_dir, load_model
 

@@ -95,7 +95,7 @@ def test_figure_labels_name_the_probe_of_the_rotor(tmp_path):
     """The figures' curves are labelled by the probe's coordinates: x_r, y_r on the lumped
     rotor, the probe station's on the flexible one (not the lumped rotor centre's)."""
     from spindle_sim.core.params import load_model
-    from spindle_sim.figures import FigureSet
+    from spindle_sim.features.figures.compute import FigureSet
     model = load_model()
     lumped = FigureSet(model, tmp_path, rotor='lumped')
     flexible = FigureSet(model, tmp_path, rotor='flexible')

@@ -15,7 +15,7 @@ import pytest
 
 from spindle_sim import __version__
 from spindle_sim.cli import _parser, main
-from spindle_sim.clitools import dumps, finite
+from spindle_sim.cli.output import dumps, finite
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ('dask', 'distributed', 'scipy', 'numba', 'matplotlib', 'numpy', 'yaml')
@@ -53,8 +53,8 @@ print(','.join(m for m in {HEAVY!r} if m in sys.modules))
 
 
 def test_design_cli_constants_are_the_runners_and_recommends():
-    from spindle_sim.design import cli as dcli
-    from spindle_sim.design import recommend, runner
+    from spindle_sim.features.design import cli as dcli
+    from spindle_sim.features.design import recommend, runner
     assert dcli.DEFAULT_BATCH_SECONDS == runner.DEFAULT_BATCH_SECONDS
     assert dcli.METRICS == tuple(recommend.METRICS)
 

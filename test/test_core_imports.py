@@ -4,10 +4,10 @@ import subprocess
 import sys
 
 
-CORE = ('params', 'clearance', 'interference', 'stiffness', 'calibrate', 'rotor', 'lumped',
-        'dynamics', 'analysis', 'measure', 'vibrometer')
+CORE = ('params', 'clearance', 'interference', 'stiffness', 'paper_fit', 'rotor', 'lumped',
+        'dynamics', 'analysis', 'signals', 'vibrometer')
 ENGINE = ('settings', 'integrator', 'worker', 'measurement', 'diagnostics', 'messages',
-          'simulation', 'sinks', 'headless')
+          'pipeline', 'sinks', 'headless')
 
 
 def _loaded(modules, banned):

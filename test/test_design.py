@@ -10,11 +10,11 @@ import os
 import numpy as np
 import pytest
 
-from spindle_sim.design import grid as gr
-from spindle_sim.design import recommend as rc
-from spindle_sim.design import runner
-from spindle_sim.design.cli import add_parser
-from spindle_sim.design.store import ResultStore, fingerprint, read_rows, rows_to_csv
+from spindle_sim.features.design import grid as gr
+from spindle_sim.features.design import recommend as rc
+from spindle_sim.features.design import runner
+from spindle_sim.features.design.cli import add_parser
+from spindle_sim.features.design.store import ResultStore, fingerprint, read_rows, rows_to_csv
 
 FAST = runner.Settings(n_rev=120, n_skip=60, tail_revs=4)
 # 18 points, ~0.4 core-seconds: period-1 at 4000 rpm, period-n and chaotic points above

@@ -12,7 +12,7 @@ from spindle_sim.engine import headless as H
 from spindle_sim.engine import settings as S
 from spindle_sim.engine.diagnostics import DiagnosticsReporter
 from spindle_sim.engine.integrator import Integrator
-from spindle_sim.engine.simulation import Simulation
+from spindle_sim.engine.pipeline import Simulation
 
 from fakes import Collect, Log
 

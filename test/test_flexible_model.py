@@ -107,7 +107,7 @@ def test_the_engine_runs_the_flexible_rotor(model, rotor):
 
 def test_simulation_with_the_flexible_rotor_streams_without_divergence(model, rotor):
     from spindle_sim.engine import settings as S
-    from spindle_sim.engine.simulation import Simulation
+    from spindle_sim.engine.pipeline import Simulation
 
     from fakes import Collect, Log
     log, sink = Log(), Collect()

@@ -13,7 +13,7 @@ import pytest
 
 from spindle_sim.core.params import GMM, RPM, UM
 from spindle_sim.engine import headless as H
-from spindle_sim.engine.simulation import Simulation
+from spindle_sim.engine.pipeline import Simulation
 from spindle_sim.interface import STATE_JOINTS, TOPICS, topic_by_name
 from spindle_sim.io import cdr
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from spindle_sim.cli import main
-from spindle_sim.core.measure import (compare_summaries, estimate_rotation_frequency,
+from spindle_sim.core.signals import (compare_summaries, estimate_rotation_frequency,
                                       median_average_filter, signal_summary)
 
 FS = 1e5

@@ -8,7 +8,7 @@ import pytest
 
 from spindle_sim.io import cdr
 from spindle_sim.io.mcap_writer import QOS_CLOCK, QOS_DEFAULT, BagWriter
-from spindle_sim.io.replay_source import MeasuredSource, open_source
+from spindle_sim.io.playback import MeasuredSource, open_source
 
 FS = 1e5
 BLOCKS = 20

@@ -21,7 +21,7 @@ from numba.core.dispatcher import Dispatcher
 
 MODULES = ('spindle_sim.core.clearance', 'spindle_sim.core.dynamics',
            'spindle_sim.core.flexible.kernels', 'spindle_sim.core.flexible.exponential',
-           'spindle_sim.core.vibrometer_chain')
+           'spindle_sim.core.readout')
 UNUSED = {'spindle_sim.core.dynamics.rhs_at',        # tests and benchmarks only
           'spindle_sim.core.flexible.kernels._rhs_at'}
 
@@ -52,9 +52,9 @@ assert not missing, f'not warmed: {missing}'
 from spindle_sim import cli
 from spindle_sim.core import analysis
 from spindle_sim.core.params import load_model, validate_inputs
-from spindle_sim.design.runner import Settings, evaluate_batch
+from spindle_sim.features.design.runner import Settings, evaluate_batch
 from spindle_sim.engine import settings as S
-from spindle_sim.engine.simulation import Simulation
+from spindle_sim.engine.pipeline import Simulation
 
 model = load_model()
 with tempfile.TemporaryDirectory() as d, contextlib.redirect_stdout(io.StringIO()):

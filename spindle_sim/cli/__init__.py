@@ -16,15 +16,19 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import (calibrate, campbell, dynamics, faults, fig22, figures, measured, recover,
-               stiffness)
+from ..features.calibrate import cli as calibrate
+from ..features.figures import campbell_cli as campbell, fig22_cli as fig22, cli as figures
+from ..features.simulate import cli as dynamics
+from ..features.measured import faults_cli as faults, cli as measured
+from ..features.recover import cli as recover
+from ..features.stiffness import cli as stiffness
 
 PROG = 'spindle-sim'
 
 
 def _parser() -> argparse.ArgumentParser:
-    from ..clitools import version_text
-    from ..design.cli import add_parser as add_fit_design
+    from .output import version_text
+    from ..features.design.cli import add_parser as add_fit_design
     parser = argparse.ArgumentParser(
         prog=PROG,
         description='Motorized-spindle rotor-bearing simulator with bearing-fit stiffness models.')
@@ -48,9 +52,9 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     args = parser.parse_args(argv)
-    from ..clitools import error_text
+    from .output import error_text
     try:
-        from ._common import resolve_fits
+        from .flags import resolve_fits
         resolve_fits(args)
         return args.func(args)
     except ValueError as e:

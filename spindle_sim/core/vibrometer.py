@@ -42,7 +42,7 @@ Every part has an ``enable_*`` switch; with all off the output is the input, bit
 Blocks may have any length: the filter state, the noise generator and the angle-locked parts
 carry over, so processing a signal in blocks gives exactly the same samples as one long call.
 
-The chain runs fused in one compiled pass (:func:`.vibrometer_chain.chain`: table look-up,
+The chain runs fused in one compiled pass (:func:`.readout.chain`: table look-up,
 noise, the transfer-function low-pass, quantization, clipping per sample, the same operations
 in the same order as the numpy / scipy steps, so bit for bit the same samples; tested) wherever
 the low-pass is in transfer-function form or off; the first block (the filter's start at rest)
@@ -227,7 +227,7 @@ class Vibrometer:
         b, a = self._ba if lowpass else (_NO_TAPS, _NO_TAPS)
         if lowpass:
             self._zi = np.ascontiguousarray(self._zi)          # (one compiled signature)
-        from .vibrometer_chain import chain     # (numba: imported only by a run that uses it)
+        from .readout import chain
         m = np.empty((2, n))
         self.clipped = chain(x, np.asarray(y, dtype=float), np.asarray(angle, dtype=float),
                               self._table if locked else _NO_TABLE, self.TABLE / (2 * math.pi),
@@ -242,7 +242,7 @@ class Vibrometer:
         """Load (or compile, after an install: seconds) the fused chain now, on a dummy sample
         with the argument types of :meth:`process`, rather than at a run's second block (the
         engine calls it before its first block)."""
-        from .vibrometer_chain import chain
+        from .readout import chain
         one = np.zeros(1)
         chain(one, one, one, _NO_TABLE, 1.0, _NO_NOISE, _NO_TAPS, _NO_TAPS, _NO_ZI, 0.0,
               math.inf, np.empty((2, 1)))

@@ -101,7 +101,7 @@ def record(model, values: dict, path: str, duration_s: float, compression: str =
         raise ValueError('speed_rpm must be > 0 to record a rotating spindle')
     if not overwrite and os.path.exists(path):
         raise FileExistsError(f'{path}: exists; give another name or --force to replace it')
-    from .simulation import Simulation    # (the message encoders: only for a recording)
+    from .pipeline import Simulation
     from .sinks import McapSink
     sim = Simulation(values, model, None, log or StderrLog(False), rotor, scenario=scenario)
     stopped = []

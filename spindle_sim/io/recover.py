@@ -20,7 +20,7 @@ first damaged chunk; its writer cannot take a chunk whole), and the Go CLI is no
 here; the output keeps rosbag2's layout (:class:`~spindle_sim.io.mcap_writer.BagWriter`), and the
 report says what was lost.
 
-Its command line is ``spindle-sim mcap-recover`` (:mod:`spindle_sim.cli.recover`).
+Its command line is ``spindle-sim mcap-recover`` (:mod:`spindle_sim.features.recover.cli`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """ROS 2 node ``spindle_sim``: the engine's messages published, its parameters as ROS parameters.
 
 The simulation itself (threads, pacing, vibrometer, retunes) is the rclpy-free
-:class:`spindle_sim.engine.simulation.Simulation`; this node declares the parameters of
+:class:`spindle_sim.engine.pipeline.Simulation`; this node declares the parameters of
 :mod:`spindle_sim.engine.settings` with descriptors, validates changes in the on-set callback,
 applies them in the post-set callback, creates the publishers of :data:`spindle_sim.interface
 .TOPICS` and is the engine's sink: every message arrives as exact CDR and is published as such
@@ -32,7 +32,7 @@ from .. import __version__
 from ..core.params import load_model
 from ..engine import settings as S
 from ..engine.messages import ERROR
-from ..engine.simulation import Simulation
+from ..engine.pipeline import Simulation
 from ..engine.sinks import BackgroundSink, McapSink, resolve_path
 from ..interface import NODE_NAME, TOPICS, Qos, recorded_keys
 from .params import descriptor

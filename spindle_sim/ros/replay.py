@@ -3,7 +3,7 @@ node's topics, with the original timing, a rate factor and looping, publishing `
 
 A recording's messages go out byte for byte (its CDR is what rclpy would send), on publishers
 with each channel's recorded QoS; a measured record becomes ``/vibrometer/displacement`` blocks
-and ``/clock``, as :mod:`spindle_sim.io.replay_source` describes. Message i is published at
+and ``/clock``, as :mod:`spindle_sim.io.playback` describes. Message i is published at
 wall time start + (t_i - t_0) / rate; with ``--loop`` the file starts again after its end (the
 recorded clock then jumps back, as ``ros2 bag play --loop`` does).
 """
@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..interface import topic_by_name
-from ..io.replay_source import open_source
+from ..io.playback import open_source
 from .types import message_class, qos_profile
 
 
@@ -95,7 +95,7 @@ MEASURED_ONLY = 'applies only to measured records (a .csv, or an .mcap with --me
 
 
 def _parser():
-    from ..clitools import version_text
+    from ..cli.output import version_text
     p = argparse.ArgumentParser(prog='spindle_replay', description=DESCRIPTION)
     p.add_argument('file', help='a recording (.mcap) or a measured record (.csv)')
     p.add_argument('--rate', type=float, default=1.0,
@@ -141,7 +141,7 @@ def describe(path, source, rate: float, loop: bool) -> str:
 
 
 def main(argv=None) -> int:
-    from ..clitools import error_text
+    from ..cli.output import error_text
     argv = sys.argv if argv is None else argv
     args = _parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     opts = {k: getattr(args, k) for k in ('unit', 'scale_um_per_v', 'topic')

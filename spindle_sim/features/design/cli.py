@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..cli._common import rotor_args
+from ...cli.flags import rotor_args
 from . import grid as gr
 
 # recommend.METRICS and runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser
@@ -114,8 +114,8 @@ def _count_done(grid, store) -> int:
 
 
 def cmd_fit_design(args) -> int:
-    from ..clitools import dumps
-    from ..core.params import check_range, load_model, with_inputs
+    from ...cli.output import dumps
+    from ...core.params import check_range, load_model, with_inputs
     from . import recommend as rc
     from .runner import run_design
     from .store import ResultStore, fingerprint

@@ -37,7 +37,7 @@ _STR = ('motion',)
 
 def fingerprint(model, settings) -> dict:
     """What the numbers depend on: model data, run settings, table format."""
-    from .. import __version__
+    from ... import __version__
     return {'format': FORMAT, 'spindle_sim': __version__, 'model': _jsonable(asdict(model)),
             'settings': settings.as_dict()}
 

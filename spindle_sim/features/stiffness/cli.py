@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import finish, model_args
+from ...cli.flags import finish, model_args
 
 FIG3_MARKS = [(0.0, 161.91e6, 'paper 161.91'), (10.0, 64.87e6, 'paper 64.87')]
 FIG6_MARKS = [(2.0, 222.3e6, 'paper 222.3'), (20.0, 245.14e6, 'paper 245.14')]
@@ -34,10 +34,10 @@ def add_parsers(sub) -> None:
 def cmd_stiffness(args) -> int:
     import numpy as np
 
-    from ..core.params import RPM, UM, load_model, validate_inputs
-    from ..core.clearance import outer_ring_state
-    from ..core.interference import inner_ring_stiffness_table
-    from ..core.stiffness import side_of
+    from ...core.params import RPM, UM, load_model, validate_inputs
+    from ...core.clearance import outer_ring_state
+    from ...core.interference import inner_ring_stiffness_table
+    from ...core.stiffness import side_of
 
     model = load_model(args.config)
     names = [model.front.name, model.rear.name] if args.bearing == 'both' else [args.bearing]
@@ -89,9 +89,9 @@ def _draw_stiffness(model, names, sides, args, curves_in) -> str:
     import numpy as np
 
     from .. import plots
-    from ..core.clearance import outer_ring_state
-    from ..core.interference import inner_ring_stiffness_table
-    from ..core.params import RPM, UM
+    from ...core.clearance import outer_ring_state
+    from ...core.interference import inner_ring_stiffness_table
+    from ...core.params import RPM, UM
 
     fig, axes = plt.subplots(len(names), 2, figsize=(11, 4.2 * len(names)), layout='constrained',
                              squeeze=False)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from ..core import DEFAULT_ROTOR
-from ._common import (check_threads, finish, model_args, model_from, op_args, out_args,
-                      progress, rotor_args, rotor_from, run_args, sweep_args, um, write_data)
+from ...core import DEFAULT_ROTOR
+from ...cli.flags import (check_threads, finish, model_args, model_from, op_args, out_args,
+                          progress, rotor_args, rotor_from, run_args, sweep_args, um, write_data)
 
 
 def add_parsers(sub) -> None:
@@ -86,8 +86,8 @@ def add_parsers(sub) -> None:
 
 
 def _steady(args):
-    from ..core.analysis import steady_run
-    from ..core.params import validate_inputs, validate_run
+    from ...core.analysis import steady_run
+    from ...core.params import validate_inputs, validate_run
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
@@ -143,14 +143,14 @@ def _model_path(args):
     """--config, else the model_config of --params-file, else None (the packaged model)."""
     if args.config or not args.params_file:
         return args.config
-    from ..engine import headless as H
+    from ...engine import headless as H
     return H.params_file_values(args.params_file).get('model_config') or None
 
 
 def _engine_values(args, model):
     """The node's parameter values for this run: --params-file (a ros__parameters YAML such as
     config/spindle_sim.yaml), then the operating-point flags; validated as the node does."""
-    from ..engine import headless as H
+    from ...engine import headless as H
     base = H.params_file_values(args.params_file) if args.params_file else {}
     base.update(speed_rpm=float(args.speed_rpm), clearance_um=float(args.clearance_um),
                 interference_um=float(args.interference_um), start=args.start,
@@ -170,8 +170,8 @@ def _engine_values(args, model):
 def cmd_simulate(args) -> int:
     """Through the engine the node runs, chunk by chunk: memory does not grow with the
     duration; --data is written as it goes."""
-    from ..core.params import load_model, validate_run
-    from ..engine import headless as H
+    from ...core.params import load_model, validate_run
+    from ...engine import headless as H
     if args.out:
         return _simulate_to_mcap(args)
     _refuse(args, 'applies only with --out', compression='--compression',
@@ -216,8 +216,8 @@ def cmd_simulate(args) -> int:
 
 
 def _simulate_to_mcap(args) -> int:
-    from ..core.params import load_model, validate_run
-    from ..engine import headless as H
+    from ...core.params import load_model, validate_run
+    from ...engine import headless as H
     validate_run(1.0 if args.duration_s is None else args.duration_s, args.transient_s,
                  args.step_s)
     _refuse(args, 'does not apply to an --out recording (it is not analysed here)',
@@ -264,8 +264,8 @@ def cmd_spectrum(args) -> int:
     import numpy as np
 
     from .. import plots
-    from ..core.analysis import amplitude_spectrum
-    from ..core.params import check_range
+    from ...core.analysis import amplitude_spectrum
+    from ...core.params import check_range
     if not args.output:
         _refuse(args, 'applies only with --output', fmax_hz='--fmax-hz')
     fmax = 1000.0 if args.fmax_hz is None else check_range('fmax_hz', args.fmax_hz, 1.0, 1e6,
@@ -344,12 +344,12 @@ def _sweep_json(result, extra=None):
 
 
 def _check_step(args):
-    from ..core.params import RUN_RANGES, check_range
+    from ...core.params import RUN_RANGES, check_range
     check_range('step_s', args.step_s, *RUN_RANGES['step_s'])
 
 
 def _run_sweep(args, model, ops, desc):
-    from ..core.analysis import sweep
+    from ...core.analysis import sweep
     _check_step(args)
     check_threads(args)
     rotor, station = rotor_from(args, model)
@@ -369,8 +369,8 @@ def cmd_poincare(args) -> int:
     import numpy as np
 
     from .. import plots
-    from ..core.analysis import sweep
-    from ..core.params import validate_inputs
+    from ...core.analysis import sweep
+    from ...core.params import validate_inputs
     _check_step(args)
     model = model_from(args)
     op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
@@ -386,7 +386,7 @@ def cmd_poincare(args) -> int:
         row['data'] = write_data(args.data, {'x_m': xy[:, 0], 'y_m': xy[:, 1],
                                               'vx_m_s': v[:, 0], 'vy_m_s': v[:, 1]})
     if args.output:
-        from ..core.analysis import steady_run
+        from ...core.analysis import steady_run
         period = 2 * np.pi / op.speed
         run = steady_run(model, op, duration=min(0.5, 40 * period) + 20 * period,
                          transient=min(0.5, 40 * period), dt=args.step_s, start=args.start,
@@ -408,7 +408,7 @@ def cmd_bifurcation(args) -> int:
     import numpy as np
 
     from .. import plots
-    from ..core.params import RPM, validate_inputs
+    from ...core.params import RPM, validate_inputs
     model = model_from(args)
     op = validate_inputs(args.speed_min_rpm, args.clearance_um, args.interference_um)
     validate_inputs(args.speed_max_rpm, args.clearance_um, args.interference_um)
@@ -452,7 +452,7 @@ def cmd_fitmap(args) -> int:
     import numpy as np
 
     from .. import plots
-    from ..core.params import load_model, validate_inputs, with_inputs
+    from ...core.params import load_model, validate_inputs, with_inputs
     base = load_model(args.config)
     unbalances = args.unbalance_gmm or [base.unbalance * 1e6]
     rows, results = [], {}

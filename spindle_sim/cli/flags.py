@@ -140,7 +140,7 @@ def write_data(path, columns: dict):
 
 def finish(args, out, text_lines):
     if args.json:
-        from ..clitools import print_json
+        from .output import print_json
         print_json(out)
     else:
         print('\n'.join(text_lines))
@@ -196,7 +196,7 @@ def resolve_fits(args) -> None:
     c0, i0, multi = d
     path = getattr(args, 'config', None)
     if not path and getattr(args, 'params_file', None):
-        from .dynamics import _model_path
+        from ..features.simulate.cli import _model_path
         path = _model_path(args)
     fits = None
     if path:

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import sys
 
-from ._common import (RIG_RANGES_RPM, finish, integrator_arg, model_args, progress, rig_args,
-                      rig_speeds)
+from ...cli.flags import (RIG_RANGES_RPM, finish, integrator_arg, model_args, progress, rig_args,
+                          rig_speeds)
 
 
 def add_parsers(sub) -> None:
@@ -56,8 +56,8 @@ def vibrometer_amplitudes(s: dict) -> dict:
 
 
 def cmd_fig22(args) -> int:
-    from ..core.params import check_range, load_model, validate_run
-    from ..engine import headless as H
+    from ...core.params import check_range, load_model, validate_run
+    from ...engine import headless as H
 
     speeds = rig_speeds(args)
     check_range('speed_rpm', float(speeds.min()), 1.0, 24000.0, 'rpm')

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._common import finish, json_arg
+from ...cli.flags import finish, json_arg
 
 
 def add_parsers(sub) -> None:
@@ -90,7 +90,7 @@ def _monitoring_args(p):
 
 
 def _band(text):
-    from ..core.params import check_range
+    from ...core.params import check_range
     try:
         lo, hi = (float(v) for v in str(text).split('-'))
     except ValueError:
@@ -101,9 +101,9 @@ def _band(text):
 
 
 def _monitoring(args, recs) -> int:
-    from .. import monitoring as mon
+    from . import monitoring as mon
     from .. import plots
-    from ..core.params import check_range, load_model
+    from ...core.params import check_range, load_model
     if args.envelope and args.runup:
         raise ValueError('--envelope and --runup: one analysis at a time')
     if args.waterfall and not args.runup:
@@ -156,13 +156,13 @@ def _monitoring(args, recs) -> int:
 
 
 def _load_all(args, paths):
-    from ..measured import load
+    from .compute import load
     speeds = args.speed_rpm or [None] * len(paths)
     if len(speeds) == 1 and len(paths) > 1:
         speeds = speeds * len(paths)
     if len(speeds) != len(paths):
         raise ValueError(f'--speed-rpm: {len(speeds)} values for {len(paths)} files')
-    from ..core.params import check_range
+    from ...core.params import check_range
     for n in speeds:
         if n is not None:
             check_range('speed_rpm', n)
@@ -184,7 +184,7 @@ def _load_all(args, paths):
 
 def cmd_analyze(args) -> int:
     from .. import plots
-    from ..measured import amplitude_vs_speed_figure, overlay_figure, record_json
+    from .compute import amplitude_vs_speed_figure, overlay_figure, record_json
     recs = _load_all(args, args.files)
     if args.envelope or args.runup:
         return _monitoring(args, recs)
@@ -213,8 +213,8 @@ def cmd_analyze(args) -> int:
 
 def cmd_compare(args) -> int:
     from .. import plots
-    from ..measured import (amplitude_vs_speed_figure, compare, errors_json, overlay_figure,
-                           record_json)
+    from .compute import (amplitude_vs_speed_figure, compare, errors_json, overlay_figure,
+                          record_json)
     if len(args.files) % 2:
         raise ValueError(f'compare takes pairs SIM MEASURED, got {len(args.files)} files')
     recs = _load_all(args, args.files)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..core.params import INPUT_RANGES, RPM, UM, check_range
+from ...core.params import INPUT_RANGES, RPM, UM, check_range
 
 # The issue's grid. Speed step 500 rpm: the first amplitude peak (2X on the pendulum mode of the
 # rings in their bores, ~7,100 rpm at C0 4 um, moving as 1/sqrt(C0)) and the narrowest motion
@@ -144,8 +144,8 @@ def point_key(point) -> tuple:
 def check_model_domain(model, grid: Grid) -> None:
     """Refuse a grid whose clearances close a bore at some speed (the clearance model's
     ValueError, naming --clearance-um), before anything runs."""
-    from ..core.params import OperatingPoint
-    from ..core.stiffness import check_clearance_domain
+    from ...core.params import OperatingPoint
+    from ...core.stiffness import check_clearance_domain
     for n in (grid.speeds_rpm[0], grid.speeds_rpm[-1]):
         for c in grid.clearances_um:
             try:

@@ -1,7 +1,7 @@
 """``spindle-sim figures OUTDIR``: every paper-figure analogue (Figs. 3, 6, 9-19) in one go.
 
-Computes with the core, draws with :mod:`spindle_sim.plots`, and writes ``summary.json`` with
-the paper's numbers next to ours (the table MODEL.md quotes).
+Computes with the core, draws with :mod:`spindle_sim.features.plots`, and writes
+``summary.json`` with the paper's numbers next to ours (the table MODEL.md quotes).
 """
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .clitools import dumps
-from .core import analysis as an
-from .core.clearance import outer_ring_stiffness
-from .core.interference import inner_ring_stiffness_table
-from .core.params import RPM, UM, SpindleModel, validate_inputs, with_inputs
+from .. import plots
+from ...cli.output import dumps
+from ...core import analysis as an
+from ...core.clearance import outer_ring_stiffness
+from ...core.interference import inner_ring_stiffness_table
+from ...core.params import RPM, UM, SpindleModel, validate_inputs, with_inputs
 
 
 def _op(n, c, i):
@@ -32,7 +32,7 @@ class FigureSet:
 
     def __init__(self, model: SpindleModel, outdir, quick=False, progress=None, threads=None,
                  rotor: str = 'lumped'):
-        from .core.rotor import rotor_model
+        from ...core.rotor import rotor_model
         self.model = model
         self.rotor = rotor_model(rotor, model)
         j = self.rotor.probe_index()

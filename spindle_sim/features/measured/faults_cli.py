@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._common import finish, json_arg
+from ...cli.flags import finish, json_arg
 
 KEYS = ('FTF', 'BPFO', 'BPFI', 'BSF')
 
@@ -29,8 +29,8 @@ def add_parsers(sub) -> None:
 
 
 def frequencies_json(model, bearing: str, speed_rpm: float, interference_um: float) -> dict:
-    from ..core import bearing_faults as bf
-    from ..core.params import RPM, UM, check_range
+    from ...core import bearing_faults as bf
+    from ...core.params import RPM, UM, check_range
     check_range('speed_rpm', speed_rpm)
     check_range('interference_um', interference_um)
     side = bf.side_of_bearing(model, bearing)
@@ -51,7 +51,7 @@ def frequencies_json(model, bearing: str, speed_rpm: float, interference_um: flo
 
 
 def cmd_bearing_frequencies(args) -> int:
-    from ..core.params import load_model, with_inputs
+    from ...core.params import load_model, with_inputs
     model = with_inputs(load_model(args.config), preload_n=args.preload_n)
     out = frequencies_json(model, args.bearing, args.speed_rpm, args.interference_um)
     lines = [f'{out["bearing"]} ({out["position"]}) at {out["speed_rpm"]:g} rpm, preload '

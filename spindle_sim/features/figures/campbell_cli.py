@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..core import DEFAULT_ROTOR
-from ._common import RIG_RANGES_RPM, finish, model_args, rig_args, rig_speeds
+from ...core import DEFAULT_ROTOR
+from ...cli.flags import RIG_RANGES_RPM, finish, model_args, rig_args, rig_speeds
 
 
 def add_parsers(sub) -> None:
@@ -23,9 +23,9 @@ def add_parsers(sub) -> None:
 
 
 def cmd_campbell(args) -> int:
-    from ..core.flexible.campbell import campbell, plot_campbell
-    from ..core.params import load_model
-    from ..core.rotor import rotor_model
+    from ...core.flexible.campbell import campbell, plot_campbell
+    from ...core.params import load_model
+    from ...core.rotor import rotor_model
 
     speeds = rig_speeds(args)
     if not 1 <= args.modes <= 40:

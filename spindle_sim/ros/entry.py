@@ -23,14 +23,14 @@ def _quiet(code_for):
 def node() -> int:
     """``spindle_node``: exit 0 on SIGINT / SIGTERM at any moment."""
     _quiet(lambda signum: 0)
-    from .ros.node import main
+    from .node import main
     return main()
 
 
 def replay() -> int:
     """``spindle_replay``."""
     _quiet(lambda signum: 0)
-    from .ros.replay import main
+    from .replay import main
     return main()
 
 

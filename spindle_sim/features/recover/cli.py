@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import sys
 
-from ._common import json_arg
+from ...cli.flags import json_arg
 
 
 def add_parsers(sub, prog: str) -> None:
-    from ..clitools import version_text
+    from ...cli.output import version_text
     p = sub.add_parser('mcap-recover', help='rewrite a truncated or damaged MCAP into a complete '
                                             'one',
                        description='Rewrite an unfinished or cut-off MCAP recording (e.g. the '
@@ -33,8 +33,8 @@ def add_parsers(sub, prog: str) -> None:
 def cmd_recover(args) -> int:
     """0 on success; 1 if the input or output is unusable, nothing could be recovered, or OUT
     exists (without ``--force``)."""
-    from ..clitools import error_text, print_json
-    from ..io.recover import recover
+    from ...cli.output import error_text, print_json
+    from ...io.recover import recover
     try:
         res = recover(args.input, args.output, compression=args.compression,
                       overwrite=args.force, allow_empty=False)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import check_threads, finish, model_args, threads_arg
+from ...cli.flags import check_threads, finish, model_args, threads_arg
 
 
 def add_parsers(sub) -> None:
@@ -23,8 +23,8 @@ def add_parsers(sub) -> None:
 
 
 def cmd_figures(args) -> int:
-    from ..core.params import load_model
-    from ..figures import FigureSet
+    from ...core.params import load_model
+    from .compute import FigureSet
     check_threads(args)
     model = load_model(args.config)
     log = (lambda msg: None) if args.json else (lambda msg: print(msg, file=sys.stderr))

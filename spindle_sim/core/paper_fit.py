@@ -10,7 +10,7 @@ at 20 um: it is chosen so that the two relative errors are equal and opposite (t
 worst error one temperature can give; a temperature shifts every interference alike, so the
 curve's slope is the model's own).
 
-``python -m spindle_sim.core.calibrate`` prints the values to write into config/spindle_model.yaml.
+``python -m spindle_sim.core.paper_fit`` prints the values to write into config/spindle_model.yaml.
 """
 
 from __future__ import annotations

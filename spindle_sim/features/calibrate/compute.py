@@ -3,7 +3,7 @@ predict the measurements that were not used.
 
 Targets are *features*: per record (one speed) and direction, the 1X amplitude and phase, the 2X
 amplitude, the 0-peak amplitude about the mean, the maximum amplitude (half the fluctuation
-range) and the peak-to-peak range, all computed by :func:`.core.measure.signal_summary`
+range) and the peak-to-peak range, all computed by :func:`spindle_sim.core.signals.signal_summary`
 (``analyze``'s function: median-averaging filter, exact harmonic fit) on the measured record and
 on the simulated one alike, over the same window after the transient. A table of measured values
 per speed can stand in for records. Critical speeds are features too (:class:`CriticalTarget`): a
@@ -28,7 +28,7 @@ decides whether the model fits at all: when it does not, no interval is given
 (``verdict`` ``'does not fit'``); a measured value that no parameter inside the bounds reaches
 is named with the range the model reaches (``'unreachable'``).
 
-Compute only (no plots, no files): :mod:`.cli.calibrate` draws and writes.
+Compute only (no plots, no files): :mod:`.cli` draws and writes.
 """
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .core.measure import signal_summary
-from .core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
-from .core.vibrometer import Vibrometer
-from .engine.settings import SPEC as _SPEC
-from .engine.worker import MAX_SUBSTEPS
+from ...core.signals import signal_summary
+from ...core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
+from ...core.vibrometer import Vibrometer
+from ...engine.settings import SPEC as _SPEC
+from ...engine.worker import MAX_SUBSTEPS
 
 FEATURES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'zero_peak', 'max_amplitude', 'p2p')
 PHASE_SIGMA_DEG = 1.0          # error model: a phase residual of 1 deg weighs as 1 sigma
@@ -103,7 +103,7 @@ def bounds_for(model: SpindleModel, name: str, speeds_rpm=()) -> tuple:
         why = 'ISO 286 classes ' + ', '.join(f'{getattr(b, seat).fit} ({b.bearing})'
                                               for b in fits.bearings)
     if name == 'clearance_um' and len(speeds_rpm):
-        from .core.clearance import thermal_clearance_change
+        from ...core.clearance import thermal_clearance_change
         close = max(-thermal_clearance_change(model, side, n * RPM) / UM
                     for side in ('left', 'right') for n in speeds_rpm)
         if close > lo:
@@ -226,7 +226,7 @@ def motion_class(x, y, fs: float, f_rot: float, filter_window: int = 5,
     of the (median-filtered) record: the smallest k whose points repeat within
     :data:`PERIODIC_SCATTER` of the orbit's p-p (or :data:`PERIODIC_FLOOR`); None when the
     record has fewer than 3 max_period revolutions."""
-    from .core.measure import median_average_filter
+    from ...core.signals import median_average_filter
     n = len(x)
     revs = int((n - 1) / fs * f_rot)
     if revs < 3 * max_period:
@@ -520,7 +520,7 @@ def crossings(rotor, model, clearance_um: float, interference_um: float,
     """{order: [speed_rpm, ...]}: the model's Campbell crossings of the 1X and 2X lines, lowest
     first (crossings of one order closer than 1 % in speed, the forward and backward halves of a
     nearly straight-line mode, merged)."""
-    from .core.flexible.campbell import campbell
+    from ...core.flexible.campbell import campbell
     res = campbell(rotor, model, speeds_rpm, clearance_um, interference_um, n_modes=4)
     out = {}
     for order in ORDERS.values():

@@ -64,5 +64,5 @@ def error_text(exc: BaseException) -> str:
 
 def version_text(prog: str) -> str:
     """'PROG 0.1.0' for argparse's ``action='version'``."""
-    from . import __version__
+    from .. import __version__
     return f'{prog} {__version__}'

@@ -1,6 +1,6 @@
 """``spindle-sim calibrate``: fit unbalance, damping, temperatures, runout or the bearing fits to
 measured records and critical speeds, predict the held-out ones, write a calibrated model (compute
-in :mod:`spindle_sim.calibration`).
+in :mod:`spindle_sim.features.calibrate.compute`).
 
 Exit status: 0 the model fits (or is fitted exactly, or the ranges give a set), 3 it does not fit
 the data or a measured value is out of its reach (the output folder is written all the same), 2
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import sys
 
-from ..core import DEFAULT_ROTOR
-from ._common import json_arg, rotor_args
+from ...core import DEFAULT_ROTOR
+from ...cli.flags import json_arg, rotor_args
 
 PARAM_NAMES = ('unbalance_gmm', 'unbalance_phase_deg', 'damping_loss_factor',
                'pedestal_damping', 'temperature_scale', 'runout_um', 'clearance_um',
@@ -150,7 +150,7 @@ def _bounds(items, fit):
 
 def _recorded(path):
     """(speed_rpm, clearance_um, interference_um) our recording wrote into /diagnostics."""
-    from ..io.mcap_reader import iter_messages
+    from ...io.mcap_reader import iter_messages
     got = {}
     try:
         for _, _, _, msg in iter_messages(path, topics=['/diagnostics']):
@@ -176,9 +176,9 @@ def _is_table(path):
 def _targets(args, fit, nominal=None):
     from pathlib import Path
 
-    from .. import calibration as C
-    from ..core.params import check_range, validate_inputs
-    from ..io.csv_import import import_csv, import_mcap
+    from . import compute as C
+    from ...core.params import check_range, validate_inputs
+    from ...io.csv_import import import_csv, import_mcap
     wanted = (_names(args.features, FEATURE_NAMES, '--features') if args.features else
               ['amplitude_1x', 'amplitude_2x'] + (['phase_1x'] if 'unbalance_phase_deg' in fit
                                                   else []))
@@ -238,10 +238,10 @@ def cmd_calibrate(args) -> int:
     import time
     from pathlib import Path
 
-    from .. import calibration as C
-    from ..core.params import check_range, load_model
-    from ..engine import headless as H
-    from ..engine import settings as S
+    from . import compute as C
+    from ...core.params import check_range, load_model
+    from ...engine import headless as H
+    from ...engine import settings as S
     fit = _names(args.fit, PARAM_NAMES, '--fit')
     initial = _initial(args.initial)
     bounds = _bounds(args.bounds, fit)
@@ -261,7 +261,7 @@ def cmd_calibrate(args) -> int:
         raise ValueError(f'--output {out_dir}: exists; give --force to replace it')
     if args.workers is not None:
         check_range('workers', args.workers, 1, 256, '')
-    from .dynamics import _model_path
+    from ..simulate.cli import _model_path
     base = load_model(_model_path(args))
     values = H.values_for(base, **(H.params_file_values(args.params_file)
                                     if args.params_file else {}))
@@ -270,7 +270,7 @@ def cmd_calibrate(args) -> int:
     # the model file's temperatures), applied by the fit
     model = S.model_for(base, dict(values, temperature_scale=1.0))
     vib = S.vibrometer_config(values)
-    from ._common import rotor_from
+    from ...cli.flags import rotor_from
     rotor, station = rotor_from(args, model)
     nominal = C.nominal_fits(base)
     targets = _targets(args, fit, nominal) if args.files else []
@@ -282,7 +282,7 @@ def cmd_calibrate(args) -> int:
             vs = {round(getattr(t.op, n.split('_')[0]) / 1e-6, 6) for t in targets}
             v = vs.pop() if len(vs) == 1 else None
         if v is not None:
-            from ..core.params import INPUT_RANGES
+            from ...core.params import INPUT_RANGES
             fits_at[n] = check_range(n, v, *INPUT_RANGES[n][:2], 'um')
         elif critical and n not in fit:
             raise ValueError(f'critical speeds need --{n.replace("_", "-")} (the Campbell '
@@ -330,7 +330,7 @@ def cmd_calibrate(args) -> int:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     summary['files'] = sorted(str(out_dir / f.name) for f in out_dir.iterdir())
-    from ._common import finish
+    from ...cli.flags import finish
     finish(args, summary, _lines(summary))
     if not res['fit_ok']:
         if args.json:
@@ -376,9 +376,9 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
     import yaml
 
     from .. import plots
-    from ..clitools import dumps
-    from ..core.params import config_dir
-    from .dynamics import _model_path
+    from ...cli.output import dumps
+    from ...core.params import config_dir
+    from ..simulate.cli import _model_path
     base = _model_path(args) or str(config_dir() / 'spindle_model.yaml')
     with open(base, encoding='utf-8') as f:
         cfg = yaml.safe_load(f)
@@ -444,7 +444,7 @@ def _amplitude_figure(summary, targets):
 def _campbell_figure(res, rotor, summary):
     import numpy as np
 
-    from ..core.flexible.campbell import campbell, plot_campbell
+    from ...core.flexible.campbell import campbell, plot_campbell
     fa = dict(summary.get('fits_campbell') or {})
     c = campbell(rotor, res['model'], np.arange(500.0, 24001.0, 500.0),
                  fa.get('clearance_um', 6.0), fa.get('interference_um', 10.0), n_modes=4)
@@ -463,7 +463,7 @@ def _spectra_figure(res, targets, sim):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..core.analysis import amplitude_spectrum
+    from ...core.analysis import amplitude_spectrum
     recs = [t for t in targets if t.series is not None][:4]
     if not recs:
         return None

@@ -39,10 +39,10 @@ from dataclasses import asdict, dataclass
 import numba
 import numpy as np
 
-from ..core import analysis as an
-from ..core import dynamics as dyn
-from ..core.params import validate_inputs
-from ..core.rotor import rotor_model
+from ...core import analysis as an
+from ...core import dynamics as dyn
+from ...core.params import validate_inputs
+from ...core.rotor import rotor_model
 from .grid import point_key
 
 # rough cost model for batching (this machine: ~5 M RK4 steps/s per core)

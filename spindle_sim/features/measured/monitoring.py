@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from .core import bearing_faults as bf
-from .core import envelope as env
-from .core import order_tracking as ot
-from .core.params import RPM, UM, OperatingPoint, with_inputs
+from ...core import bearing_faults as bf
+from ...core import envelope as env
+from ...core import order_tracking as ot
+from ...core.params import RPM, UM, OperatingPoint, with_inputs
 
 EVENTS_TOPIC = '/scenario/events'
 
@@ -27,7 +27,7 @@ def recording_info(path: str) -> dict:
     out = {'diagnostics': {}, 'events': []}
     if not str(path).endswith('.mcap'):
         return out
-    from .io.mcap_reader import iter_messages
+    from ...io.mcap_reader import iter_messages
     try:
         for topic, _, _, msg in iter_messages(path, topics=['/diagnostics', EVENTS_TOPIC]):
             for st in msg.status:
@@ -75,8 +75,8 @@ def defect_targets(model, speed_rpm: float, interference_um: float) -> tuple:
 
 def model_resonances(model, op: dict) -> list:
     """The model's natural frequencies (Hz) at the recording's operating point."""
-    from .core.params import validate_inputs
-    from .core.rotor import rotor_model
+    from ...core.params import validate_inputs
+    from ...core.rotor import rotor_model
     rotor = rotor_model(op['rotor_model'] if op['rotor_model'] in ('lumped', 'flexible')
                         else 'flexible', model)
     opp = validate_inputs(max(op['speed_rpm'], 1.0), op['clearance_um'], op['interference_um'])

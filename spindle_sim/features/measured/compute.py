@@ -1,8 +1,8 @@
 """``spindle-sim analyze`` and ``spindle-sim compare``: recorded or measured vibrometer data
 (MCAP or CSV) against each other and against the model (paper Sec. 4, Figs. 21 and 22).
 
-Loading goes through :mod:`spindle_sim.io`, the numbers through :mod:`spindle_sim.core.measure`,
-the pictures through :mod:`spindle_sim.plots`.
+Loading goes through :mod:`spindle_sim.io`, the numbers through :mod:`spindle_sim.core.signals`,
+the pictures through :mod:`spindle_sim.features.plots`.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.analysis import amplitude_spectrum
-from .core.measure import compare_summaries, signal_summary
+from ...core.analysis import amplitude_spectrum
+from ...core.signals import compare_summaries, signal_summary
 
 
 OUR_TOPIC = '/vibrometer/displacement'
@@ -36,7 +36,7 @@ class Record:
 
 def _speed_from_mcap(path: str) -> float | None:
     """The speed the simulator wrote into /diagnostics, if the file is one of ours."""
-    from .io.mcap_reader import iter_messages
+    from ...io.mcap_reader import iter_messages
     try:
         for topic, _, _, msg in iter_messages(path, topics=['/diagnostics']):
             for status in msg.status:
@@ -53,7 +53,7 @@ def load(path, speed_rpm=None, filter_window=5, t_start=None, duration=None,
          csv_options=None) -> Record:
     """Load an MCAP (our recordings or a measured float-array / stamped-vector topic) or a CSV
     export, cut it to [t_start, t_start + duration] and summarise it."""
-    from .io.csv_import import import_csv, import_mcap
+    from ...io.csv_import import import_csv, import_mcap
     p = str(path)
     if not Path(p).is_file():
         raise FileNotFoundError(errno.ENOENT, 'no such file', p)
@@ -135,7 +135,7 @@ def compare(sim: Record, meas: Record) -> dict:
 
 # --- figures -----------------------------------------------------------------------------------
 def _filtered(r: Record, axis: str):
-    from .core.measure import median_average_filter
+    from ...core.signals import median_average_filter
     v = getattr(r.series, axis)
     return None if v is None else median_average_filter(v, r.summary['filter_window'])
 

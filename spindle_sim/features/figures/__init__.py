@@ -1,0 +1,1 @@
+"""The paper-figure analogues (``figures``), ``fig22`` and ``campbell``."""

@@ -1,0 +1,1 @@
+"""``analyze`` / ``compare`` of recorded and measured files, ``bearing-frequencies``."""

@@ -1,0 +1,1 @@
+"""``recover``: crash recovery of MCAP recordings."""

@@ -1,0 +1,1 @@
+"""``simulate``, ``spectrum``, ``orbit`` and the sweeps over one operating point."""

@@ -1,0 +1,1 @@
+"""``stiffness``: the support stiffness curves against the fits."""
