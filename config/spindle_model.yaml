@@ -81,7 +81,7 @@ clearance_contact:
   exponent: 1.1111111111111112   # 10/9
   # k of Eq. (3), N/(rad m^(10/9)): calibrated, together with the pedestal temperature rise below,
   # to Fig. 3 (161.91 kN/mm at 0 um and 64.87 kN/mm at 10 um, 7009C, 10000 rpm). Written by
-  # `python -m spindle_sim.core.calibrate` (MODEL.md, Calibration).
+  # `python -m spindle_sim.core.paper_fit` (MODEL.md, Calibration).
   k_line: 6.9044e8
 
 damping:

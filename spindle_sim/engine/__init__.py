@@ -11,7 +11,7 @@ module                     responsibility
                            snapshot of the amplitudes and the motion class
 ``engine.diagnostics``     /diagnostics level, message and values from a snapshot
 ``engine.messages``        every published message as exact CDR bytes
-``engine.simulation``      the engine: threads, pacing, messages to a sink
+``engine.pipeline``        the engine: threads, pacing, messages to a sink
 ``engine.sinks``           the MCAP sink and the background (recording) sink
 ``engine.headless``        the engine at real_time_factor 0: ``simulate`` and ``simulate --out``
 ``engine.scenario``        scenario YAML: parsed with lines, validated, played at block boundaries
