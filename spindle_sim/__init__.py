@@ -14,6 +14,7 @@ module                          responsibility
                                 rclpy-free table for node, recorder, replay and tests
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache
 ``core.params``                 frozen SI dataclasses, config loader, input and run checks
+                                and their messages (um, rpm: the user's units)
 ``core.clearance``              outer-ring clearance fit: thermal clearance, vector contact
                                 force of the bore (Eqs. 1-5), outer-ring stiffness (Fig. 3)
 ``core.interference``           inner-ring interference fit: Jones ball model, Hertz
@@ -55,17 +56,19 @@ module                          responsibility
 ``cli``                         ``spindle-sim``: the subcommand registry (``cli``), shared
                                 flags (``cli.flags``), strict JSON and errors
                                 (``cli.output``)
-``features.plots``              matplotlib helpers shared by the features (Agg, ``ax=None``)
+``features.plots``              matplotlib helpers shared by the features (Agg, ``ax=None``);
+                                each feature's own figures in its ``plots``
 ``features.simulate``           ``simulate``, ``spectrum``, ``orbit``, ``poincare``,
                                 ``bifurcation``, ``fitmap``
 ``features.figures``            the paper-figure analogues, the paper-vs-model table,
-                                ``fig22``, ``campbell``
+                                ``fig22``, ``campbell`` (``cli``, ``compute``, ``plots``:
+                                the Campbell diagram's too)
 ``features.measured``           ``analyze`` / ``compare`` of recorded and measured files,
                                 ``analyze --envelope`` / ``--runup`` (``monitoring``),
-                                ``bearing-frequencies``
+                                ``bearing-frequencies`` (``cli``, ``compute``, ``plots``)
 ``features.calibrate``          ``calibrate``: measured features and critical speeds, the
                                 model's side, global stage and least squares, verdict,
-                                intervals, identifiability
+                                intervals, identifiability (``cli``, ``compute``, ``plots``)
 ``features.stiffness``          ``stiffness``: support stiffness curves against the fits
 ``features.recover``            ``recover``: MCAP crash recovery from the command line
 ``features.design``             ``fit-design`` over clearance x interference x speed (its own

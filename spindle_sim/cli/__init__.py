@@ -17,9 +17,9 @@ import argparse
 import sys
 
 from ..features.calibrate import cli as calibrate
-from ..features.figures import campbell_cli as campbell, fig22_cli as fig22, cli as figures
+from ..features.figures import cli as figures
 from ..features.simulate import cli as dynamics
-from ..features.measured import faults_cli as faults, cli as measured
+from ..features.measured import cli as measured
 from ..features.recover import cli as recover
 from ..features.stiffness import cli as stiffness
 
@@ -37,12 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     stiffness.add_parsers(sub)
     dynamics.add_parsers(sub)
-    figures.add_parsers(sub)
-    measured.add_parsers(sub)
-    campbell.add_parsers(sub)
-    fig22.add_parsers(sub)
+    figures.add_parsers(sub)            # figures, campbell, fig22
+    measured.add_parsers(sub)           # analyze, compare, bearing-frequencies
     calibrate.add_parsers(sub)
-    faults.add_parsers(sub)
     add_fit_design(sub)
     recover.add_parsers(sub, PROG)
     return parser

@@ -10,6 +10,17 @@ import argparse
 import sys
 
 
+def command(sub, name: str, func, help: str, description: str | None = None,
+            config: bool = True, **kw) -> argparse.ArgumentParser:
+    """Register subcommand ``name``, run by ``func``: its one-line ``help``, its description
+    (default: ``func``'s docstring, which argparse re-wraps), and --config / --json
+    (``config``) or --json alone."""
+    p = sub.add_parser(name, help=help, description=description or func.__doc__, **kw)
+    (model_args if config else json_arg)(p)
+    p.set_defaults(func=func)
+    return p
+
+
 def model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument('--config', metavar='YAML', default=None,
                    help='spindle model data (default: the packaged config/spindle_model.yaml)')
@@ -107,8 +118,12 @@ def threads_arg(p):
                    help='worker threads (default: all cores)')
 
 
+def output_arg(p, help: str = 'draw the figure to this PNG') -> None:
+    p.add_argument('--output', metavar='PNG', default=None, help=help)
+
+
 def out_args(p, data=True):
-    p.add_argument('--output', metavar='PNG', default=None, help='draw the figure to this PNG')
+    output_arg(p)
     if data:
         p.add_argument('--data', metavar='FILE', default=None,
                        help='write the data as .csv or .npz')

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 from scipy.integrate import quad
 
-from .params import SpindleModel, check_range
+from .params import ClearanceClosedError, SpindleModel, check_range
 
 _CHEB_DEGREE = 20
 
@@ -120,14 +120,12 @@ def thermal_clearance_change(model: SpindleModel, side: str, speed: float) -> fl
 
 
 def effective_clearance(model: SpindleModel, side: str, clearance: float, speed: float) -> float:
-    """C of Eq. (1): fitted clearance C_0 plus thermal change; refused if it closes below 0."""
+    """C of Eq. (1): fitted clearance C_0 plus thermal change; refused if it closes below 0
+    (:class:`~spindle_sim.core.params.ClearanceClosedError`, a ValueError with the SI values)."""
     check_range('clearance', clearance, 0.0, math.inf, 'm')
     c = clearance + thermal_clearance_change(model, side, speed)
     if c < 0.0:
-        raise ValueError(
-            f'clearance_um={clearance * 1e6:g} at speed {speed * 30 / math.pi:g} rpm closes to '
-            f'{c * 1e6:.3f} um under thermal growth: the clearance-fit model covers C >= 0 only; '
-            'raise clearance_um or lower the outer-ring temperature rise')
+        raise ClearanceClosedError(clearance, speed, c)       # SI; the message is the edge's
     return c
 
 

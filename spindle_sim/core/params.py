@@ -276,6 +276,24 @@ def check_range(name: str, value, low: float | None = None, high: float | None =
     return v
 
 
+class ClearanceClosedError(ValueError):
+    """The thermal growth at a speed closes a clearance fit below zero (the clearance-fit model
+    covers C >= 0 only). Raised by :func:`spindle_sim.core.clearance.effective_clearance` with
+    SI values: ``clearance`` (m, the fit C_0), ``speed`` (rad/s) and ``effective`` (m, what it
+    closes to); the message (this validation layer's, like :func:`check_range`'s) names the
+    parameter as the user gives it, in um and rpm."""
+
+    def __init__(self, clearance: float, speed: float, effective: float):
+        self.clearance, self.speed, self.effective = clearance, speed, effective
+        super().__init__(
+            f'clearance_um={clearance / UM:g} at speed {speed / RPM:g} rpm closes to '
+            f'{effective / UM:.3f} um under thermal growth: the clearance-fit model covers '
+            'C >= 0 only; raise clearance_um or lower the outer-ring temperature rise')
+
+    def __reduce__(self):                   # pickled (a Dask worker's) with its SI values
+        return type(self), (self.clearance, self.speed, self.effective)
+
+
 # name -> (low, high, unit) of the run settings (simulated time and RK4 step).
 RUN_RANGES = {
     'duration_s': (1e-6, 3600.0, 's'),

@@ -17,24 +17,35 @@ def _axes(ax, figsize=(6.0, 4.2)):
     return ax.figure, ax
 
 
+def finish_axes(ax, xlabel, ylabel, title='', legend=True, fontsize=8):
+    """Labels, title, a light grid and (with ``legend``) the legend of one panel."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        ax.legend(fontsize=fontsize)
+    return ax.figure
+
+
+# the paper's values marked on the stiffness figures: (fit um, stiffness N/m, label)
+FIG3_MARKS = [(0.0, 161.91e6, 'paper 161.91'), (10.0, 64.87e6, 'paper 64.87')]
+FIG6_MARKS = [(2.0, 222.3e6, 'paper 222.3'), (20.0, 245.14e6, 'paper 245.14')]
+
+
 def plot_stiffness_curves(fits_um, curves, *, xlabel, title, marks=None, ax=None):
     """Stiffness (kN/mm) against fit (um), one curve per speed.
 
     ``curves``: {speed_rpm: stiffness N/m array over fits_um}; ``marks``: optional list of
     (fit_um, stiffness N/m, label) points to annotate (e.g. the paper's values).
     """
-    fig, ax = _axes(ax)
+    _, ax = _axes(ax)
     for speed, k in sorted(curves.items()):
         ax.plot(fits_um, [v / 1e6 for v in k], label=f'{speed:g} rpm')
     for x, y, label in marks or ():
         ax.plot([x], [y / 1e6], 'kx')
         ax.annotate(label, (x, y / 1e6), textcoords='offset points', xytext=(4, 4), fontsize=8)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel('radial support stiffness (kN/mm)')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, xlabel, 'radial support stiffness (kN/mm)', title)
 
 
 UM_PER_M = 1e6
@@ -42,15 +53,10 @@ UM_PER_M = 1e6
 
 def plot_time_series(t, signals, *, title='', ax=None):
     """Displacement (um) against time (s); ``signals``: {label: array in m}."""
-    fig, ax = _axes(ax, (8.0, 3.6))
+    _, ax = _axes(ax, (8.0, 3.6))
     for label, v in signals.items():
         ax.plot(t, v * UM_PER_M, lw=0.8, label=label)
-    ax.set_xlabel('time (s)')
-    ax.set_ylabel('displacement (um)')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, 'time (s)', 'displacement (um)', title)
 
 
 def plot_spectrum(f, spectra, *, f_rot=None, fmax=None, title='', ax=None):
@@ -58,7 +64,7 @@ def plot_spectrum(f, spectra, *, f_rot=None, fmax=None, title='', ax=None):
 
     With ``f_rot``, the 1X, 2X, ... rotation orders are marked.
     """
-    fig, ax = _axes(ax, (8.0, 3.6))
+    _, ax = _axes(ax, (8.0, 3.6))
     for label, a in spectra.items():
         ax.plot(f, a * UM_PER_M, lw=0.9, label=label)
     if f_rot:
@@ -69,65 +75,41 @@ def plot_spectrum(f, spectra, *, f_rot=None, fmax=None, title='', ax=None):
                     ha='center', va='bottom')
     if fmax:
         ax.set_xlim(0, fmax)
-    ax.set_xlabel('frequency (Hz)')
-    ax.set_ylabel('amplitude (um)')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, 'frequency (Hz)', 'amplitude (um)', title)
 
 
 def plot_orbits(orbits, *, title='', ax=None):
     """Axis orbits y against x (um); ``orbits``: {label: (x m, y m)}."""
-    fig, ax = _axes(ax, (5.0, 5.0))
+    _, ax = _axes(ax, (5.0, 5.0))
     for label, (x, y) in orbits.items():
         ax.plot(x * UM_PER_M, y * UM_PER_M, lw=0.8, label=label)
-    ax.set_xlabel('x (um)')
-    ax.set_ylabel('y (um)')
     ax.set_aspect('equal', adjustable='datalim')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, 'x (um)', 'y (um)', title)
 
 
 def plot_phase_poincare(x, v, px, pv, *, title='', ax=None):
     """Phase trajectory (x um, dx/dt mm/s) with its Poincare points on top."""
-    fig, ax = _axes(ax, (5.0, 4.2))
+    _, ax = _axes(ax, (5.0, 4.2))
     ax.plot(x * UM_PER_M, v * 1e3, lw=0.5, color='0.6', label='phase trajectory')
     ax.plot(px * UM_PER_M, pv * 1e3, 'r.', ms=4, label='Poincare section')
-    ax.set_xlabel('x_r (um)')
-    ax.set_ylabel('dx_r/dt (mm/s)')
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, 'x_r (um)', 'dx_r/dt (mm/s)', title)
 
 
 def plot_bifurcation(speeds_rpm, points, *, ylabel='y_r at the section (um)', title='',
                      ax=None):
     """Bifurcation diagram: Poincare points (m) of each speed as dots."""
-    fig, ax = _axes(ax, (9.0, 4.2))
+    _, ax = _axes(ax, (9.0, 4.2))
     for n, p in zip(speeds_rpm, points):
         ax.plot(np.full(len(p), n), np.asarray(p) * UM_PER_M, ',', color='k', alpha=0.6)
-    ax.set_xlabel('speed (rpm)')
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    return fig
+    return finish_axes(ax, 'speed (rpm)', ylabel, title, legend=False)
 
 
 def plot_curves(x, curves, *, xlabel, ylabel, title='', ax=None, marker='o'):
     """Generic family of curves; ``curves``: {label: y array (already in display units)}."""
-    fig, ax = _axes(ax)
+    _, ax = _axes(ax)
     for label, y in curves.items():
         ax.plot(x, y, marker=marker, ms=3, label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
+    return finish_axes(ax, xlabel, ylabel, title)
 
 
 def save(fig, path) -> str:

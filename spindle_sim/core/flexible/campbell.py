@@ -1,7 +1,8 @@
 """Campbell diagram: whirl frequencies against speed, linearised about the static equilibrium
 at each speed (the bore contacts' tangent stiffness, the speed's inner-ring stiffness and the
 gyroscopic matrix included), for either rotor model; critical speeds where a whirl line
-crosses the 1X or 2X line."""
+crosses the 1X or 2X line. The diagram is drawn by
+:func:`spindle_sim.features.figures.plots.plot_campbell` (no matplotlib in the core)."""
 
 from __future__ import annotations
 
@@ -68,32 +69,3 @@ def critical_speeds(speeds, fwd, bwd, orders=(1.0, 2.0)) -> list:
                                         speed_rpm=float(rpm),
                                         frequency_hz=float(order * rpm / 60.0)))
     return sorted(out, key=lambda c: c['speed_rpm'])
-
-
-def plot_campbell(result: dict, ax=None, title: str = ''):
-    """The Campbell diagram on ``ax`` (a new figure if None); returns the figure."""
-    import matplotlib
-    if ax is None:
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(8, 5.5))
-    else:
-        fig = ax.figure
-    s = result['speed_rpm']
-    for j in range(result['forward_hz'].shape[1]):
-        ax.plot(s, result['forward_hz'][:, j], 'b-', lw=1.2, label='forward' if j == 0 else None)
-        ax.plot(s, result['backward_hz'][:, j], 'r--', lw=1.2,
-                label='backward' if j == 0 else None)
-    for order, style in ((1.0, 'k-'), (2.0, 'k:')):
-        ax.plot(s, order * s / 60.0, style, lw=0.8, label=f'{order:g}X')
-    for c in result['critical']:
-        ax.plot(c['speed_rpm'], c['frequency_hz'], 'ko', ms=4)
-    for lo, hi in ((6000, 8000), (12000, 14000)):
-        ax.axvspan(lo, hi, color='0.9', zorder=0)
-    top = max(2.2 * s.max() / 60.0, 1.0)
-    ax.set_ylim(0, top)
-    ax.set_xlabel('speed (rpm); shaded: the rig critical ranges (paper Fig. 22)')
-    ax.set_ylabel('whirl frequency (Hz)')
-    ax.set_title(title or 'Campbell diagram')
-    ax.legend(loc='upper left', fontsize=8)
-    return fig

@@ -375,7 +375,9 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
 
     import yaml
 
-    from .. import plots
+    from . import compute as C
+    from . import plots
+    from .. import plots as base_plots
     from ...cli.output import dumps
     from ...core.params import config_dir
     from ..simulate.cli import _model_path
@@ -407,80 +409,18 @@ def _write(tmp, res, summary, targets, sim, args, rotor, station, final):
         + yaml.safe_dump({'spindle_sim': {'ros__parameters': params}}, sort_keys=False))
     (tmp / 'calibration.json').write_text(dumps(summary))
     if targets:
-        fig = _amplitude_figure(summary, targets)
-        plots.save(fig, tmp / 'amplitude_vs_speed.png')
+        base_plots.save(plots.amplitude_figure(summary, targets), tmp / 'amplitude_vs_speed.png')
     if res['critical']:
-        fig = _campbell_figure(res, rotor, summary)
-        plots.save(fig, tmp / 'campbell.png')
-    fig = _spectra_figure(res, targets, sim)
-    if fig is not None:
-        plots.save(fig, tmp / 'spectra.png')
+        import numpy as np
 
-
-def _amplitude_figure(summary, targets):
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout='constrained')
-    rows = summary['residuals'] + summary['holdout']
-    for ax, feat in zip(axes, ('amplitude_1x', 'amplitude_2x')):
-        for axis, style in (('x', 'o'), ('y', 's'), ('max', 'D')):
-            sel = sorted((r for r in rows if r['feature'] == feat and r['axis'] == axis),
-                         key=lambda r: r['speed_rpm'])
-            if not sel:
-                continue
-            n = [r['speed_rpm'] for r in sel]
-            ax.plot(n, [r['measured'] for r in sel], style, mfc='none', label=f'measured {axis}')
-            ax.plot(n, [r['model'] for r in sel], style + '--', ms=3, label=f'calibrated {axis}')
-        held = [t.speed_rpm for t in targets if t.holdout]
-        for h in held:
-            ax.axvline(h, color='0.7', lw=0.8)
-        ax.set_xlabel('speed (rpm)' + (' (grey: held out)' if held else ''))
-        ax.set_ylabel(f'{feat.replace("_", " ")} (um)')
-        ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    return fig
-
-
-def _campbell_figure(res, rotor, summary):
-    import numpy as np
-
-    from ...core.flexible.campbell import campbell, plot_campbell
-    fa = dict(summary.get('fits_campbell') or {})
-    c = campbell(rotor, res['model'], np.arange(500.0, 24001.0, 500.0),
-                 fa.get('clearance_um', 6.0), fa.get('interference_um', 10.0), n_modes=4)
-    fig = plot_campbell(c, title='calibrated: ' + ', '.join(
-        f'{n} {v["value"]:.4g}' for n, v in res['fitted'].items()))
-    ax = fig.axes[0]
-    for r in res['critical']:
-        ax.axvspan(r['low_rpm'], r['high_rpm'], color='tab:green' if r['met'] else 'tab:red',
-                   alpha=0.15, zorder=0)
-        if r['model_rpm'] is not None:
-            ax.axvline(r['model_rpm'], color='k', lw=0.6, ls='--')
-    return fig
-
-
-def _spectra_figure(res, targets, sim):
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from ...core.analysis import amplitude_spectrum
-    recs = [t for t in targets if t.series is not None][:4]
-    if not recs:
-        return None
-    fig, axes = plt.subplots(len(recs), 1, figsize=(9, 2.6 * len(recs)), layout='constrained',
-                             squeeze=False)
-    for ax, t in zip(axes[:, 0], recs):
-        _, xm, _ = t.series
-        _, xs, _ = sim.series(res['model'], res['vibrometer'], t)
-        for sig, label in ((xm, 'measured x'), (xs, 'calibrated x')):
-            f, a = amplitude_spectrum(np.asarray(sig), t.sample_rate)
-            ax.plot(f, a * 1e6, lw=0.8, label=label)
-        ax.set_xlim(0, 6 * t.op.speed / (2 * np.pi))
-        ax.set_title(f'{t.speed_rpm:g} rpm{" (held out)" if t.holdout else ""}', fontsize=9)
-        ax.set_ylabel('um')
-        ax.legend(fontsize=7)
-    axes[-1, 0].set_xlabel('frequency (Hz)')
-    return fig
+        from ...core.flexible.campbell import campbell
+        fa = dict(summary.get('fits_campbell') or {})
+        c = campbell(rotor, res['model'], np.arange(500.0, 24001.0, 500.0),
+                     fa.get('clearance_um', 6.0), fa.get('interference_um', 10.0), n_modes=4)
+        base_plots.save(plots.campbell_figure(c, res), tmp / 'campbell.png')
+    spectra = C.spectra(res, targets, sim)
+    if spectra:
+        base_plots.save(plots.spectra_figure(spectra), tmp / 'spectra.png')
 
 
 def _lines(s) -> list:

@@ -1100,7 +1100,25 @@ def _feature_rows(targets, predicted) -> list:
     return rows
 
 
+def spectra(res, targets, sim: Simulator, most: int = 4) -> list:
+    """What ``spectra.png`` shows, for the first ``most`` records with a series: per record
+    {'title', 'fmax' Hz (6X), 'curves': [(label, f Hz, amplitude um)]}, measured x against the
+    calibrated model's (its expected value, :meth:`Simulator.series`)."""
+    from ...core.analysis import amplitude_spectrum
+    out = []
+    for t in [t for t in targets if t.series is not None][:most]:
+        _, xm, _ = t.series
+        _, xs, _ = sim.series(res['model'], res['vibrometer'], t)
+        curves = []
+        for sig, label in ((xm, 'measured x'), (xs, 'calibrated x')):
+            f, a = amplitude_spectrum(np.asarray(sig), t.sample_rate)
+            curves.append((label, f, a * 1e6))
+        out.append({'title': f'{t.speed_rpm:g} rpm{" (held out)" if t.holdout else ""}',
+                    'fmax': 6 * t.op.speed / (2 * np.pi), 'curves': curves})
+    return out
+
+
 __all__ = ['PARAMS', 'FEATURES', 'Target', 'CriticalTarget', 'Simulator', 'calibrate',
-           'record_target', 'table_targets', 'table_peaks', 'parse_critical', 'crossings',
-           'features_of', 'apply', 'current', 'bounds_for', 'motion_class', 'CalibrationError',
-           'EXIT_DOES_NOT_FIT']
+           'spectra', 'record_target', 'table_targets', 'table_peaks', 'parse_critical',
+           'crossings', 'features_of', 'apply', 'current', 'bounds_for', 'motion_class',
+           'CalibrationError', 'EXIT_DOES_NOT_FIT']

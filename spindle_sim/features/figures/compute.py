@@ -1,7 +1,8 @@
 """``spindle-sim figures OUTDIR``: every paper-figure analogue (Figs. 3, 6, 9-19) in one go.
 
-Computes with the core, draws with :mod:`spindle_sim.features.plots`, and writes
-``summary.json`` with the paper's numbers next to ours (the table MODEL.md quotes).
+Computes with the core the data of each figure and the paper's numbers next to ours (the table
+MODEL.md quotes, ``summary.json``); :mod:`.plots` draws each step from the data it returns, the
+command line (:mod:`.cli`) writes the summary.
 """
 
 from __future__ import annotations
@@ -11,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import plots
-from ...cli.output import dumps
 from ...core import analysis as an
 from ...core.clearance import outer_ring_stiffness
 from ...core.interference import inner_ring_stiffness_table
@@ -28,7 +27,8 @@ def _um(v):
 
 
 class FigureSet:
-    """Draws the figures into ``outdir``; ``quick`` uses coarser sweeps (for tests)."""
+    """Computes the figures' data and the paper-vs-model table into ``outdir``; ``quick`` uses
+    coarser sweeps (for tests)."""
 
     def __init__(self, model: SpindleModel, outdir, quick=False, progress=None, threads=None,
                  rotor: str = 'lumped'):
@@ -47,9 +47,6 @@ class FigureSet:
         self.compare = []
 
     # helpers
-    def _save(self, fig, name):
-        self.files.append(plots.save(fig, self.out / name))
-
     def _cmp(self, what, paper, ours, unit, note=''):
         self.compare.append({'quantity': what, 'paper': paper, 'ours': ours, 'unit': unit,
                              'note': note})
@@ -66,24 +63,16 @@ class FigureSet:
         return an.steady_run(model or self.model, op, duration=duration, transient=transient,
                              start=start, rotor=self.rotor)
 
-    # figures
+    # figures: each step computes its data (arrays in display units, labels) and records the
+    # paper-vs-model rows; :mod:`.plots` draws the step from that data
     def fig03_06(self):
         m = self.model
         speeds = [0.0, 5000.0, 10000.0, 15000.0, 20000.0]
         c = np.linspace(0, 12, 25)
-        curves = {n: [outer_ring_stiffness(m, 'left', ci * UM, n * RPM) for ci in c]
-                  for n in speeds}
-        fig = plots.plot_stiffness_curves(
-            c, curves, xlabel='clearance fit C0 (um)', title='7009C outer ring (Fig. 3)',
-            marks=[(0.0, 161.91e6, 'paper 161.91'), (10.0, 64.87e6, 'paper 64.87')])
-        self._save(fig, 'fig03_outer_ring_stiffness.png')
+        outer = {n: [outer_ring_stiffness(m, 'left', ci * UM, n * RPM) for ci in c]
+                 for n in speeds}
         i = np.linspace(2, 22, 11)
         k = inner_ring_stiffness_table(m, 'left', i * UM, np.array(speeds) * RPM)
-        fig = plots.plot_stiffness_curves(
-            i, {n: k[a] for a, n in enumerate(speeds)}, xlabel='interference fit (um)',
-            title='7009C inner ring (Fig. 6)',
-            marks=[(2.0, 222.3e6, 'paper 222.3'), (20.0, 245.14e6, 'paper 245.14')])
-        self._save(fig, 'fig06_inner_ring_stiffness.png')
         s = 10000 * RPM
         self._cmp('Fig. 3 k_b, 7009C, 10000 rpm, C0 0 um', 161.91,
                   outer_ring_stiffness(m, 'left', 0.0, s) / 1e6, 'kN/mm', 'calibrated (k, T_p)')
@@ -95,6 +84,8 @@ class FigureSet:
                   'inner temperature calibrated to both points (one unknown)')
         self._cmp('Fig. 6 k_r, 7009C, 10000 rpm, dI 20 um', 245.14, k10[1] / 1e6, 'kN/mm',
                   'inner temperature calibrated to both points (one unknown)')
+        return {'clearance_um': c, 'outer': outer, 'interference_um': i,
+                'inner': {n: k[a] for a, n in enumerate(speeds)}}
 
     def fig09_11(self):
         n_speeds = 100 if self.quick else 400
@@ -106,15 +97,12 @@ class FigureSet:
             ops = [_op(n, c, i) for n in speeds]
             results[(c, i)] = self._sweep(ops)
         r = results[(4.0, 10.0)]
-        import matplotlib.pyplot as plt
-        fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained', sharex=True)
-        plots.plot_bifurcation(speeds, r.sections[:, :, self.jy], ax=axes[0],
-                               title='Fig. 9 analogue: C0 4 um, dI 10 um, each speed from '
-                                     'its static equilibrium')
-        plots.plot_curves(speeds, {self.xl: r.max_amplitude('x') * 1e6,
-                                   self.yl: r.max_amplitude('y') * 1e6}, marker=None,
-                          xlabel='speed (rpm)', ylabel='max |displacement| (um)', ax=axes[1])
-        self._save(fig, 'fig09_bifurcation.png')
+        data = {'speeds': speeds, 'sections': r.sections[:, :, self.jy],
+                'max_um': {self.xl: r.max_amplitude('x') * 1e6,
+                           self.yl: r.max_amplitude('y') * 1e6},
+                'fits_max_y_um': {f'C0 {c:g}, dI {i:g}': res.max_amplitude('y') * 1e6
+                                  for (c, i), res in results.items()},
+                'yl': self.yl}
         # route: motion classes against speed
         route = _route(speeds, r.motions)
         self.route = route
@@ -125,15 +113,6 @@ class FigureSet:
         nonper = [seg for seg in route if seg['motion'] == 'quasi-periodic/chaotic']
         self._cmp('Fig. 9 first non-periodic speed', 7950.0,
                   nonper[0]['from_rpm'] if nonper else None, 'rpm')
-        fig, ax = plt.subplots(figsize=(9, 4.2), layout='constrained')
-        for (c, i), res in results.items():
-            ax.plot(speeds, res.max_amplitude('y') * 1e6, lw=0.9, label=f'C0 {c:g}, dI {i:g}')
-        ax.set_xlabel('speed (rpm)')
-        ax.set_ylabel(f'max |{self.yl}| (um)')
-        ax.set_title('Fig. 11 analogue: three fits')
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-        self._save(fig, 'fig11_bifurcation_fits.png')
         for (c, i), paper in (((4.0, 12.0), 22.32), ((4.0, 10.0), 24.16), ((2.0, 10.0), None)):
             res = results[(c, i)]
             j = _first_peak(res.max_amplitude('x'))
@@ -144,12 +123,12 @@ class FigureSet:
                       f'max |{self.yl}| (sag included) at the first max|{self.xl}| peak; the '
                       'paper also prints 26.77 um for a 4 um clearance: its values do not map '
                       'uniquely to its three fits')
+        return data
 
     def fig10(self):
-        import matplotlib.pyplot as plt
-        fig, axes = plt.subplots(2, 2, figsize=(10, 8), layout='constrained')
         paper = {5000: 'period-1', 9000: 'chaotic', 13000: 'period-2', 15000: 'period-4'}
-        for ax, n in zip(axes.ravel(), paper):
+        panels = []
+        for n in paper:
             op = _op(n, 4.0, 10.0)
             res = self._sweep([op])
             run = self._steady(op, duration=0.6, transient=0.4)
@@ -157,31 +136,27 @@ class FigureSet:
             st = run.trajectory.states
             m = res.motions[0]
             sec = res.sections[0]
-            plots.plot_phase_poincare(self.rotor.probe(st[i0])[:, 0],
-                                      self.rotor.probe_velocity(st[i0])[:, 0],
-                                      self.rotor.probe(sec)[:, 0],
-                                      self.rotor.probe_velocity(sec)[:, 0], ax=ax,
-                                      title=f'{n} rpm: {m.label if m else "diverged"} '
-                                            f'(paper {paper[n]})')
+            panels.append({'x': self.rotor.probe(st[i0])[:, 0],
+                           'v': self.rotor.probe_velocity(st[i0])[:, 0],
+                           'px': self.rotor.probe(sec)[:, 0],
+                           'pv': self.rotor.probe_velocity(sec)[:, 0],
+                           'title': f'{n} rpm: {m.label if m else "diverged"} '
+                                    f'(paper {paper[n]})'})
             self._cmp(f'Fig. 10 motion at {n} rpm', paper[n], m.label if m else 'diverged', '')
-        self._save(fig, 'fig10_phase_poincare.png')
+        return {'panels': panels}
 
     def fig12_14(self):
-        import matplotlib.pyplot as plt
         op = _op(10000, 4.0, 10.0)
         run = self._steady(op, duration=1.0, transient=0.5)
         tr = run.trajectory
         fs = tr.sample_rate
-        fig, axes = plt.subplots(2, 1, figsize=(9, 7), layout='constrained')
         sl = run.steady
-        plots.plot_time_series(tr.t[sl][:3000], {self.xl: run.signal('x')[:3000],
-                                                 self.yl: run.signal('y')[:3000]},
-                               title='Fig. 12 analogue: 10000 rpm, C0 4 um, dI 10 um', ax=axes[0])
         f, ax_ = an.amplitude_spectrum(run.signal('x'), fs)
         _, ay = an.amplitude_spectrum(run.signal('y'), fs)
-        plots.plot_spectrum(f, {self.xl: ax_, self.yl: ay}, f_rot=op.speed / (2 * math.pi),
-                            fmax=1000, ax=axes[1])
-        self._save(fig, 'fig12_time_spectrum.png')
+        data = {'t': tr.t[sl][:3000], 'series': {self.xl: run.signal('x')[:3000],
+                                                 self.yl: run.signal('y')[:3000]},
+                'f': f, 'spectra': {self.xl: ax_, self.yl: ay},
+                'f_rot': op.speed / (2 * math.pi), 'xl': self.xl, 'yl': self.yl}
         s = run.summary
         self._cmp('Fig. 12 fundamental frequency', 166.67, s['rotation_frequency'], 'Hz')
         self._cmp('Fig. 12 2X amplitude present (y)', 'yes', _um(s['harmonics_y'][2.0]), 'um')
@@ -190,60 +165,47 @@ class FigureSet:
         self._cmp('Fig. 12 negative y peak, from bore centre (with transient)', 24.0,
                   -_um(cen.summary['min_y']), 'um')
         # Fig. 13: time series against clearance; Fig. 14: spectra against each fit
-        fig, ax = plt.subplots(figsize=(9, 4.2), layout='constrained')
-        spectra_c, spectra_i = {}, {}
+        data['fig13'] = {}
         for c in (0.0, 4.0, 8.0, 12.0):
             r = self._steady(_op(10000, c, 10.0))
-            ax.plot(r.trajectory.t[r.steady][:2000], r.signal('y')[:2000] * 1e6, lw=0.8,
-                    label=f'C0 {c:g} um')
-        ax.set_xlabel('time (s)')
-        ax.set_ylabel(f'{self.yl} (um)')
-        ax.set_title('Fig. 13 analogue: 10000 rpm, dI 10 um')
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-        self._save(fig, 'fig13_time_clearance.png')
+            data['fig13'][f'C0 {c:g} um'] = (r.trajectory.t[r.steady][:2000],
+                                            r.signal('y')[:2000] * 1e6)
+        spectra_c, spectra_i = {}, {}
         for c in (0.0, 2.0, 4.0, 6.0, 8.0, 10.0):
-            r = self._steady(_op(10000, c, 10.0))
-            spectra_c[f'C0 {c:g} um'] = r
+            spectra_c[f'C0 {c:g} um'] = self._steady(_op(10000, c, 10.0))
         for i in (6.0, 10.0, 14.0, 18.0):
             spectra_i[f'dI {i:g} um'] = self._steady(_op(10000, 4.0, i))
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout='constrained')
-        for ax, group, title in ((axes[0], spectra_c, 'dI 10 um'), (axes[1], spectra_i,
-                                                                    'C0 4 um')):
+        data['fig14'] = []
+        for group, title in ((spectra_c, 'dI 10 um'), (spectra_i, 'C0 4 um')):
             curves = {}
             for label, r in group.items():
                 f, a = an.amplitude_spectrum(r.signal('x'), r.trajectory.sample_rate)
                 curves[label] = a
-            plots.plot_spectrum(f, curves, f_rot=10000 / 60, fmax=600, ax=ax,
-                                title=f'Fig. 14 analogue ({self.xl}), 10000 rpm, {title}')
-        self._save(fig, 'fig14_spectra.png')
+            data['fig14'].append({'f': f, 'spectra': curves, 'f_rot': 10000 / 60,
+                                  'title': f'Fig. 14 analogue ({self.xl}), 10000 rpm, {title}'})
         self._cmp('Fig. 14a 1X at C0 10 um, dI 10 um', 7.97,
                   _um(spectra_c['C0 10 um'].summary['harmonics_x'][1.0]), 'um',
                   f'{self.xl} (the larger direction)')
         r18 = self._steady(_op(10000, 4.0, 18.0))
         self._cmp('Fig. 14b 1X at C0 4 um, dI 18 um', 4.63,
                   _um(r18.summary['harmonics_x'][1.0]), 'um', self.xl)
+        return data
 
     def fig15_16(self):
-        import matplotlib.pyplot as plt
-        fig, axes = plt.subplots(1, 2, figsize=(11, 5), layout='constrained')
         ranges = {}
-        orbits = {}
+        orbits_c = {}
         for c in (0.0, 4.0, 8.0, 12.0):
             r = self._steady(_op(4000, c, 10.0))
-            orbits[f'C0 {c:g} um'] = (r.signal('x'), r.signal('y'))
+            orbits_c[f'C0 {c:g} um'] = (r.signal('x'), r.signal('y'))
             rc = self._steady(_op(4000, c, 10.0), transient=0.0, start='centre')
             ranges[c] = (r.summary['range'], rc.summary['range'])
-        plots.plot_orbits(orbits, title='Fig. 15 analogue: 4000 rpm, dI 10 um', ax=axes[0])
-        orbits = {}
+        orbits_i = {}
         range_i = {}
         for i in (6.0, 10.0, 14.0, 18.0):
             r = self._steady(_op(4000, 4.0, i))
-            orbits[f'dI {i:g} um'] = (r.signal('x'), r.signal('y'))
+            orbits_i[f'dI {i:g} um'] = (r.signal('x'), r.signal('y'))
             rc = self._steady(_op(4000, 4.0, i), transient=0.0, start='centre')
             range_i[i] = (r.summary['range'], rc.summary['range'])
-        plots.plot_orbits(orbits, title='Fig. 16 analogue: 4000 rpm, C0 4 um', ax=axes[1])
-        self._save(fig, 'fig15_16_orbits.png')
         for c, paper in ((0.0, 6.0), (12.0, 26.0)):
             self._cmp(f'Fig. 15 orbit range, 4000 rpm, C0 {c:g} um, from equilibrium', paper,
                       _um(ranges[c][0]), 'um')
@@ -252,20 +214,19 @@ class FigureSet:
         for k, label in ((0, 'from equilibrium'), (1, 'from bore centre')):
             self._cmp(f'Fig. 16 range reduction dI 6 -> 18 um, 4000 rpm, C0 4, {label}', 1.37,
                       _um(range_i[6.0][k] - range_i[18.0][k]), 'um')
+        return {'clearance': orbits_c, 'interference': orbits_i}
 
     def fig17_19(self):
-        import matplotlib.pyplot as plt
         interf = np.arange(2.0, 22.1, 4.0 if self.quick else 2.0)
         clear = np.arange(0.0, 12.1, 2.0 if self.quick else 1.0)
-        fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), layout='constrained')
+
+        def curves(results):
+            """{label: (max amplitude um, line style)} per direction of each result."""
+            return {f'{label}, {d}': (res.max_amplitude(d) * 1e6, style)
+                    for label, res in results.items() for d, style in (('x', '--'), ('y', '-'))}
         res17 = {}
         for c in (2.0, 4.0):
             res17[c] = self._sweep([_op(4500, c, i) for i in interf])
-            for d, style in (('x', '--'), ('y', '-')):
-                axes[0].plot(interf, res17[c].max_amplitude(d) * 1e6, style, marker='o', ms=3,
-                             label=f'C0 {c:g} um, {d[0]}')
-        axes[0].set_xlabel('interference fit (um)')
-        axes[0].set_title('Fig. 17 analogue: 4500 rpm')
         for c, paper in ((2.0, 1.43), (4.0, 1.06)):
             a = res17[c].max_amplitude('x')
             self._cmp(f'Fig. 17 x max-amplitude drop dI 2 -> 22 um, C0 {c:g} um, 4500 rpm',
@@ -273,43 +234,74 @@ class FigureSet:
         res18 = {}
         for i in (4.0, 10.0, 16.0):
             res18[i] = self._sweep([_op(4500, c, i) for c in clear])
-            for d, style in (('x', '--'), ('y', '-')):
-                axes[1].plot(clear, res18[i].max_amplitude(d) * 1e6, style, marker='o', ms=3,
-                             label=f'dI {i:g} um, {d[0]}')
-        axes[1].set_xlabel('clearance fit C0 (um)')
-        axes[1].set_title('Fig. 18 analogue: 4500 rpm')
         r4 = res18[4.0]
         diff = (r4.max_amplitude('y') - r4.max_amplitude('x')) * 1e6
         self._cmp('Fig. 18 y - x max amplitude, C0 0 um, dI 4 um', 2.18, float(diff[0]), 'um')
         j10 = int(np.argmin(np.abs(clear - 10.0)))
         self._cmp('Fig. 18 y - x max amplitude, C0 10 um, dI 4 um', 6.161, float(diff[j10]),
                   'um')
+        res19 = {}
         for u in (20.0, 30.0):
             mu = with_inputs(self.model, unbalance_gmm=u)
-            res = self._sweep([_op(4500, c, 10.0) for c in clear], model=mu)
-            for d, style in (('x', '--'), ('y', '-')):
-                axes[2].plot(clear, res.max_amplitude(d) * 1e6, style, marker='o', ms=3,
-                             label=f'{u:g} g mm, {d[0]}')
-        axes[2].set_xlabel('clearance fit C0 (um)')
-        axes[2].set_title('Fig. 19 analogue: 4500 rpm, dI 10 um')
-        for ax in axes:
-            ax.set_ylabel('max |displacement| (um)')
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7)
-        self._save(fig, 'fig17_19_max_amplitude.png')
+            res19[u] = self._sweep([_op(4500, c, 10.0) for c in clear], model=mu)
+        return {'panels': [
+            (interf, curves({f'C0 {c:g} um': r for c, r in res17.items()}),
+             'interference fit (um)', 'Fig. 17 analogue: 4500 rpm'),
+            (clear, curves({f'dI {i:g} um': r for i, r in res18.items()}),
+             'clearance fit C0 (um)', 'Fig. 18 analogue: 4500 rpm'),
+            (clear, curves({f'{u:g} g mm': r for u, r in res19.items()}),
+             'clearance fit C0 (um)', 'Fig. 19 analogue: 4500 rpm, dI 10 um')]}
 
-    def run(self):
+    def run(self, draw=None):
+        """Every step in turn; ``draw(name, data, outdir) -> [paths]`` draws each step's
+        figures as it ends (:func:`spindle_sim.features.figures.plots.draw`; None: the
+        numbers only). Returns the summary (``figures`` writes it to summary.json)."""
         for step in (self.fig03_06, self.fig12_14, self.fig15_16, self.fig10, self.fig17_19,
                      self.fig09_11):
             self.progress(step.__name__)
-            step()
-        summary = {'rotor_model': self.rotor.name, 'probe_station': self.rotor.station(None),
-                   'files': self.files, 'paper_vs_model': self.compare,
-                   'fig09_route': getattr(self, 'route', None), 'quick': self.quick}
-        path = self.out / 'summary.json'
-        path.write_text(dumps(summary))        # strict JSON: NaN / inf as null
-        self.files.append(str(path))
-        return summary
+            data = step()
+            if draw is not None:
+                self.files += draw(step.__name__, data, self.out)
+        return {'rotor_model': self.rotor.name, 'probe_station': self.rotor.station(None),
+                'files': self.files, 'paper_vs_model': self.compare,
+                'fig09_route': getattr(self, 'route', None), 'quick': self.quick}
+
+
+def vibrometer_amplitudes(s: dict) -> dict:
+    """Per direction, in um, from an orbit summary (SI; min, max, mean, max_abs): the 0-peak
+    amplitude about the mean, peak-to-peak, the largest distance from the bore centre."""
+    out = {}
+    for a in 'xy':
+        lo, hi, mean = s[f'min_{a}'], s[f'max_{a}'], s[f'mean_{a}']
+        out[f'zero_peak_{a}_um'] = max(hi - mean, mean - lo) * 1e6
+    for a in 'xy':
+        out[f'p2p_{a}_um'] = (s[f'max_{a}'] - s[f'min_{a}']) * 1e6
+    for a in 'xy':
+        out[f'max_abs_{a}_um'] = s[f'max_abs_{a}'] * 1e6
+    return out
+
+
+def fig22_rows(model, speeds, clearance_um, interference_um, rotor_model, integrator,
+               probe_station, duration, transient, update=None) -> list:
+    """``fig22``: one steady run per speed through the engine (the node's), each a row of the
+    probe's :func:`vibrometer_amplitudes`, 1X per direction and divergences; ``update(k)``
+    after each of them."""
+    from ...engine import headless as H
+    rows = []
+    for k, n in enumerate(speeds):
+        values = H.values_for(model, speed_rpm=float(n), clearance_um=clearance_um,
+                              interference_um=interference_um, rotor_model=rotor_model,
+                              integrator=integrator, probe_station=probe_station)
+        s = H.steady(model, values, duration, transient)
+        row = {'speed_rpm': float(n), 'probe_station': s['probe_station']}
+        row.update(vibrometer_amplitudes(s))
+        row.update({'amplitude_1x_x_um': s['harmonics_x'][1.0] * 1e6,
+                    'amplitude_1x_y_um': s['harmonics_y'][1.0] * 1e6,
+                    'divergences': s['divergences']})
+        rows.append(row)
+        if update is not None:
+            update(k + 1)
+    return rows
 
 
 def _first_peak(a):
@@ -331,4 +323,4 @@ def _route(speeds, motions):
     return route
 
 
-__all__ = ['FigureSet']
+__all__ = ['FigureSet', 'fig22_rows', 'vibrometer_amplitudes']

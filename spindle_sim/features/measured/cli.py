@@ -1,10 +1,11 @@
-"""Recorded and measured data: ``spindle-sim analyze`` and ``compare``."""
+"""Recorded and measured data: ``spindle-sim analyze`` and ``compare``; the defect frequencies
+of the model's bearings: ``bearing-frequencies``."""
 
 from __future__ import annotations
 
 import math
 
-from ...cli.flags import finish, json_arg
+from ...cli.flags import command, finish, json_arg
 
 
 def add_parsers(sub) -> None:
@@ -27,6 +28,16 @@ def add_parsers(sub) -> None:
                    help='pairs of files: a simulation, then the measurement it is compared with')
     _measured_args(p)
     p.set_defaults(func=cmd_compare)
+
+    p = command(sub, 'bearing-frequencies', cmd_bearing_frequencies,
+                help='BPFO, BPFI, BSF, FTF of a bearing at a speed and preload')
+    p.add_argument('--bearing', required=True, metavar='NAME',
+                   help="the model's bearing: 7009C (front) or 7008C (rear), or front / rear")
+    p.add_argument('--speed-rpm', type=float, required=True, metavar='RPM', help='shaft speed')
+    p.add_argument('--preload-n', type=float, default=None, metavar='N',
+                   help="axial preload (default: the model file's, 450 N)")
+    p.add_argument('--interference-um', type=float, default=2.0, metavar='UM',
+                   help="inner-ring interference fit (default 2, the node's default)")
 
 
 def _measured_args(p):
@@ -102,7 +113,8 @@ def _band(text):
 
 def _monitoring(args, recs) -> int:
     from . import monitoring as mon
-    from .. import plots
+    from . import plots
+    from .. import plots as base
     from ...core.params import check_range, load_model
     if args.envelope and args.runup:
         raise ValueError('--envelope and --runup: one analysis at a time')
@@ -130,7 +142,7 @@ def _monitoring(args, recs) -> int:
                              f'{mm["expected_hz"]:.2f} Hz, found {mm["found_hz"]:.2f} Hz '
                              f'({mm["error_pct"]:+.2f} %), {mm["height_db"]:.1f} dB over floor')
             if args.output:
-                res['output'] = plots.save(mon.envelope_figure(res), args.output)
+                res['output'] = base.save(plots.envelope_figure(res), args.output)
         else:
             res = mon.runup_analysis(r, model, args.axis or 'x',
                                      check_range('revolutions', args.revolutions, 1.0, 1e4, ''))
@@ -147,9 +159,10 @@ def _monitoring(args, recs) -> int:
                 f'--critical-speeds-rpm {res["critical_speeds_rpm"]}'
                 if res['critical_speeds'] else 'none found (no 1X peak)'))
             if args.output:
-                res['output'] = plots.save(mon.bode_figure(res), args.output)
+                res['output'] = base.save(plots.bode_figure(res), args.output)
             if args.waterfall:
-                res['waterfall'] = plots.save(mon.waterfall_figure(r, res), args.waterfall)
+                res['waterfall'] = base.save(plots.waterfall_figure(r, res),
+                                               args.waterfall)
         lines += [f'  wrote {res[k]}' for k in ('output', 'waterfall') if k in res]
         out['files'].append(mon.strip(res))
     return finish(args, out, lines)
@@ -183,8 +196,7 @@ def _load_all(args, paths):
 
 
 def cmd_analyze(args) -> int:
-    from .. import plots
-    from .compute import amplitude_vs_speed_figure, overlay_figure, record_json
+    from .compute import record_json
     recs = _load_all(args, args.files)
     if args.envelope or args.runup:
         return _monitoring(args, recs)
@@ -193,9 +205,11 @@ def cmd_analyze(args) -> int:
             raise ValueError(f'{flag} applies only with --envelope / --runup')
     out = {'files': [record_json(r) for r in recs]}
     if args.output:
+        from .. import plots as base
+        from .plots import amplitude_vs_speed_figure, overlay_figure
         fig = (overlay_figure(recs, [r.path for r in recs], 'recorded / measured')
                if len(recs) == 1 else amplitude_vs_speed_figure({'runs': recs}))
-        out['output'] = plots.save(fig, args.output)
+        out['output'] = base.save(fig, args.output)
     lines = []
     for r in out['files']:
         lines.append(f'{r["file"]}: {r["speed_rpm"]:.1f} rpm ({r["speed_source"]}), '
@@ -212,9 +226,7 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .. import plots
-    from .compute import (amplitude_vs_speed_figure, compare, errors_json, overlay_figure,
-                          record_json)
+    from .compute import compare, errors_json, record_json
     if len(args.files) % 2:
         raise ValueError(f'compare takes pairs SIM MEASURED, got {len(args.files)} files')
     recs = _load_all(args, args.files)
@@ -227,11 +239,13 @@ def cmd_compare(args) -> int:
              if p['errors']['max_abs_pct_error'] is not None]
     out['max_abs_pct_error'] = max(worst) if worst else None
     if args.output:
+        from .. import plots as base
+        from .plots import amplitude_vs_speed_figure, overlay_figure
         fig = (overlay_figure([pairs[0][0], pairs[0][1]], ['simulation', 'measured'],
                               'simulation vs measurement') if len(pairs) == 1 else
                amplitude_vs_speed_figure({'simulation': [p[0] for p in pairs],
                                           'measured': [p[1] for p in pairs]}))
-        out['output'] = plots.save(fig, args.output)
+        out['output'] = base.save(fig, args.output)
     lines = []
     for p in out['pairs']:
         e = p['errors']
@@ -244,3 +258,23 @@ def cmd_compare(args) -> int:
                              f'{v["measured_um"]:9.3f} um  error {v["abs_error_um"]:+9.3f} um '
                              f'({pct})')
     return finish(args, out, lines + ([f'wrote {out["output"]}'] if 'output' in out else []))
+
+
+def cmd_bearing_frequencies(args) -> int:
+    """Characteristic defect frequencies of one of the model's bearings with the contact angles
+    Jones' model computes at the speed, preload and fit (outer raceway control), and the
+    textbook values at the nominal angle."""
+    from ...core.params import load_model, with_inputs
+    from .compute import KEYS, frequencies_json
+    model = with_inputs(load_model(args.config), preload_n=args.preload_n)
+    out = frequencies_json(model, args.bearing, args.speed_rpm, args.interference_um)
+    lines = [f'{out["bearing"]} ({out["position"]}) at {out["speed_rpm"]:g} rpm, preload '
+             f'{out["preload_n"]:g} N: contact angle inner '
+             f'{out["contact_angle_inner_deg"]:.2f} deg, outer '
+             f'{out["contact_angle_outer_deg"]:.2f} deg (nominal '
+             f'{out["nominal_contact_angle_deg"]:g} deg)']
+    for key in KEYS:
+        lines.append(f'  {key:4s} {out["frequencies_hz"][key]:10.2f} Hz  '
+                     f'({out["orders"][key]:.4f} X; textbook at nominal angle '
+                     f'{out["textbook_nominal_hz"][key]:.2f} Hz)')
+    return finish(args, out, lines)

@@ -1,8 +1,9 @@
 """``spindle-sim analyze`` and ``spindle-sim compare``: recorded or measured vibrometer data
 (MCAP or CSV) against each other and against the model (paper Sec. 4, Figs. 21 and 22).
 
-Loading goes through :mod:`spindle_sim.io`, the numbers through :mod:`spindle_sim.core.signals`,
-the pictures through :mod:`spindle_sim.features.plots`.
+Loading goes through :mod:`spindle_sim.io`, the numbers through :mod:`spindle_sim.core.signals`;
+:mod:`.plots` draws the pictures from what :func:`overlay_data` and :func:`amplitude_vs_speed`
+give.
 """
 
 from __future__ import annotations
@@ -90,6 +91,33 @@ def load(path, speed_rpm=None, filter_window=5, t_start=None, duration=None,
     return Record(p, s, float(speed_rpm), source, summary, tuple(notes))
 
 
+KEYS = ('FTF', 'BPFO', 'BPFI', 'BSF')        # bearing-frequencies, in this order
+
+
+def frequencies_json(model, bearing: str, speed_rpm: float, interference_um: float) -> dict:
+    """``bearing-frequencies``: the defect frequencies of one of the model's bearings with the
+    contact angles Jones' model computes, and the textbook values at the nominal angle."""
+    from ...core import bearing_faults as bf
+    from ...core.params import RPM, UM, check_range
+    check_range('speed_rpm', speed_rpm)
+    check_range('interference_um', interference_um)
+    side = bf.side_of_bearing(model, bearing)
+    k = bf.bearing_kinematics(model, side, speed_rpm * RPM, interference_um * UM)
+    b = model.bearing(side)
+    nominal = bf.textbook_frequencies(b.pitch_d, b.ball_d, b.n_balls, b.contact_angle,
+                                      speed_rpm / 60.0)
+    return {'bearing': k.bearing, 'position': 'front' if side == 'left' else 'rear',
+            'speed_rpm': speed_rpm, 'shaft_hz': speed_rpm / 60.0,
+            'preload_n': model.preload, 'interference_um': interference_um,
+            'n_balls': b.n_balls, 'ball_d_mm': b.ball_d * 1e3, 'pitch_d_mm': b.pitch_d * 1e3,
+            'contact_angle_inner_deg': math.degrees(k.contact_angle_inner),
+            'contact_angle_outer_deg': math.degrees(k.contact_angle_outer),
+            'nominal_contact_angle_deg': math.degrees(b.contact_angle),
+            'frequencies_hz': {key: k.frequencies[key] for key in KEYS},
+            'orders': {key: k.orders[key] for key in KEYS},
+            'textbook_nominal_hz': {key: nominal[key] for key in KEYS}}
+
+
 def _um(v):
     return None if v is None else round(float(v) * 1e6, 6)
 
@@ -133,62 +161,39 @@ def compare(sim: Record, meas: Record) -> dict:
     return compare_summaries(sim.summary, meas.summary)
 
 
-# --- figures -----------------------------------------------------------------------------------
+# --- the figures' data (drawn by .plots) ------------------------------------------------------
 def _filtered(r: Record, axis: str):
     from ...core.signals import median_average_filter
     v = getattr(r.series, axis)
     return None if v is None else median_average_filter(v, r.summary['filter_window'])
 
 
-def overlay_figure(records, labels, title=''):
-    """Time series, spectrum and orbit of records on top of each other (Fig. 21 analogue)."""
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), layout='constrained')
+def overlay_data(records, labels) -> list:
+    """Per record, what the overlay draws: the filtered x (mean removed, um) over its first 8
+    revolutions, its amplitude spectrum (um), the orbit (um, mean removed; None without y)."""
+    out = []
     for r, label in zip(records, labels):
         x = _filtered(r, 'x')
         fs = r.summary['sample_rate']
         n = min(len(x), int(fs * 8 / r.summary['rotation_frequency']))    # 8 revolutions
-        t = np.arange(n) / fs
-        axes[0].plot(t, (x[:n] - x.mean()) * 1e6, lw=0.8, label=f'{label} x')
         f, a = amplitude_spectrum(x, fs)
-        axes[1].plot(f, a * 1e6, lw=0.8, label=label)
         y = _filtered(r, 'y')
-        if y is not None:
-            axes[2].plot((x - x.mean()) * 1e6, (y - y.mean()) * 1e6, lw=0.5, label=label)
-    axes[0].set_xlabel('time (s)')
-    axes[0].set_ylabel('x, mean removed (um)')
-    axes[1].set_xlim(0, 6 * records[0].summary['rotation_frequency'])
-    axes[1].set_xlabel('frequency (Hz)')
-    axes[1].set_ylabel('amplitude (um)')
-    axes[2].set_xlabel('x (um)')
-    axes[2].set_ylabel('y (um)')
-    axes[2].set_aspect('equal', adjustable='datalim')
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0].set_title(title)
-    return fig
+        out.append({'label': label, 't': np.arange(n) / fs, 'x_um': (x[:n] - x.mean()) * 1e6,
+                    'f': f, 'amplitude_um': a * 1e6,
+                    'orbit_um': None if y is None else ((x - x.mean()) * 1e6,
+                                                        (y - y.mean()) * 1e6),
+                    'rotation_frequency': r.summary['rotation_frequency']})
+    return out
 
 
-def amplitude_vs_speed_figure(groups):
-    """0-peak amplitude about the mean and peak-to-peak against speed for groups of records
-    (Fig. 22 analogue; a vibrometer has no absolute zero: both are offset-free).
-
-    ``groups``: {label: [Record, ...]}.
-    """
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), layout='constrained')
-    for ax, key, name in zip(axes, ('zero_peak', 'range'),
-                             ('0-peak about the mean', 'peak-to-peak')):
-        for label, recs in groups.items():
-            recs = sorted(recs, key=lambda r: r.speed_rpm)
-            for axis, style in (('x', '--'), ('y', '-')):
-                vals = [r.summary[axis][key] * 1e6 if r.summary[axis] else np.nan
-                        for r in recs]
-                ax.plot([r.speed_rpm for r in recs], vals, style, marker='o', ms=4,
-                        label=f'{label} {axis}')
-        ax.set_xlabel('speed (rpm)')
-        ax.set_ylabel(f'{name} (um)')
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    return fig
+def amplitude_vs_speed(groups, key: str) -> dict:
+    """{(label, axis): (speeds rpm, values um)} of the summary's ``key`` ('zero_peak', 'range')
+    for groups of records ``{label: [Record, ...]}``, sorted by speed (NaN for a missing axis)."""
+    out = {}
+    for label, recs in groups.items():
+        recs = sorted(recs, key=lambda r: r.speed_rpm)
+        for axis in ('x', 'y'):
+            out[(label, axis)] = ([r.speed_rpm for r in recs],
+                                  [r.summary[axis][key] * 1e6 if r.summary[axis] else np.nan
+                                   for r in recs])
+    return out

@@ -1,10 +1,11 @@
 """``spindle-sim analyze --envelope`` and ``--runup``: what a monitoring engineer runs on a
-recording (ours, or measured data in the formats :mod:`.measured` loads).
+recording (ours, or measured data in the formats :mod:`.compute` loads).
 
 The numbers come from :mod:`.core.envelope`, :mod:`.core.order_tracking` and
 :mod:`.core.bearing_faults`; this module finds what a recording says about itself (the
 operating point in ``/diagnostics``, the speed profile and defects in ``scenario/events``), asks
-the model for its bearings' defect frequencies and its structural resonances, and draws.
+the model for its bearings' defect frequencies and its structural resonances; :mod:`.plots`
+draws the envelope spectrum, the Bode plot and the waterfall.
 """
 
 from __future__ import annotations
@@ -126,41 +127,6 @@ def envelope_analysis(rec, model, band=None, width_hz: float = 4000.0, axis: str
             'checked': matches, '_spectrum': (f, amp)}
 
 
-def envelope_figure(result: dict, fmax: float | None = None, ax=None):
-    """The envelope spectrum with the defect frequencies (and harmonics) marked."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(10, 4.5), layout='constrained')
-    else:
-        fig = ax.figure
-    f, amp = result['_spectrum']
-    fmax = fmax or 3.5 * max(v for k, v in result['defect_frequencies_hz'].items()
-                             if k.startswith('BPFI'))
-    sel = f <= fmax
-    ax.plot(f[sel], amp[sel] * 1e9, 'k-', lw=0.7)
-    colours = {'BPFO': 'tab:red', 'BPFI': 'tab:blue', 'BSF': 'tab:green', 'FTF': 'tab:orange'}
-    for name, f0 in result['defect_frequencies_hz'].items():
-        kind, bearing = name.split()
-        ls = '-' if bearing == '7009C' else ':'
-        for k in range(1, 4):
-            if k * f0 <= fmax:
-                ax.axvline(k * f0, color=colours[kind], ls=ls, lw=0.8, alpha=0.6,
-                           label=name if k == 1 else None)
-    for mm in result['matches'][:5]:
-        ax.annotate(f'{mm["name"]} {mm["harmonic"]}x', (mm['found_hz'], mm['amplitude'] * 1e9),
-                    fontsize=7, xytext=(3, 3), textcoords='offset points')
-    lo, hi = result['band_hz']
-    ax.set_title(f'envelope spectrum, {result["axis"]}, band {lo:.0f}-{hi:.0f} Hz, '
-                 f'{result["speed_rpm"]:.0f} rpm')
-    ax.set_xlabel('frequency (Hz); solid: 7009C (front), dotted: 7008C (rear)')
-    ax.set_ylabel('envelope amplitude (nm)')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=4)
-    return fig
-
-
 # --- run-up ---------------------------------------------------------------------------------
 def speed_knots(info: dict, t_end: float):
     """(t, w rad/s) knots of the speed profile the recording's scenario events describe (the
@@ -232,40 +198,11 @@ def runup_analysis(rec, model=None, axis: str = 'x', revolutions: float = 20.0,
             '_track': tr}
 
 
-def bode_figure(result: dict, ax=None):
-    """1X and 2X amplitude and phase against speed (Bode plot); critical speeds shaded."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    if ax is None:
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout='constrained')
-    else:
-        fig, a1 = ax.figure, ax
-        a2 = a1.twinx()
-    tr = result['_track']
-    for k, o in enumerate(tr['orders']):
-        a1.plot(tr['speed_rpm'], tr['amplitude'][k] * 1e6, lw=1, label=f'{o:g}X')
-        a2.plot(tr['speed_rpm'], tr['phase_deg'][k], lw=1, label=f'{o:g}X')
-    for c in result['critical_speeds']:
-        for a in (a1, a2):
-            a.axvspan(c['lo_rpm'], c['hi_rpm'], color='0.85', zorder=0)
-    a1.set_ylabel(f'amplitude, {result["axis"]} (um 0-peak)')
-    a2.set_ylabel('phase lag (deg)')
-    a2.set_xlabel('speed (rpm); shaded: critical speeds (half-power ranges)')
-    a1.set_title(f'{result["direction"]}: order tracking, '
-                 f'{result["revolutions_per_window"]:g} revolutions per point')
-    for a in (a1, a2):
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=8)
-    return fig
-
-
-def waterfall_figure(rec, result: dict, fmax_order: float = 5.0, rows: int = 60, ax=None):
-    """Spectra of successive stretches of the record against speed (waterfall as a colour map,
-    orders as lines)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+def waterfall_data(rec, result: dict, fmax_order: float = 5.0, rows: int = 60) -> dict:
+    """The waterfall of a run-up: amplitude spectra of ``rows`` successive stretches of the
+    record up to ``fmax_order`` times the top speed. {'f' Hz, 'rows' (speed rpm, or time s when
+    the speed is not monotonic), 'log_amplitude' log10 um (rows x f), 'speed_rpm' per row,
+    'monotonic'}."""
     s = rec.series
     x = s.y if result['axis'] == 'y' and s.y is not None else s.x
     fs = s.sample_rate
@@ -284,23 +221,13 @@ def waterfall_figure(rec, result: dict, fmax_order: float = 5.0, rows: int = 60,
     f = np.fft.rfftfreq(nfft, 1 / fs)
     fmax = fmax_order * max(spd) / 60.0
     sel = f <= fmax
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(9, 5.5), layout='constrained')
-    else:
-        fig = ax.figure
     img = np.log10(np.maximum(np.array(spk)[:, sel] * 1e6, 1e-6))
     spd = np.array(spd)
-    monotonic = np.all(np.diff(spd) >= 0) or np.all(np.diff(spd) <= 0)
+    monotonic = bool(np.all(np.diff(spd) >= 0) or np.all(np.diff(spd) <= 0))
     # a run-up and coast-down in one record: rows against time (the speed is not monotonic)
     rows_y = spd if monotonic else (np.arange(spd.size) * n + nfft // 2) / fs + s.time[0]
-    ax.pcolormesh(f[sel], rows_y, img, shading='nearest', cmap='viridis')
-    for o in (1, 2, 3):
-        ax.plot(o * spd / 60.0, rows_y, 'w--', lw=0.6)
-    ax.set_xlabel('frequency (Hz); dashed: 1X, 2X, 3X')
-    ax.set_ylabel('speed (rpm)' if monotonic else
-                  f'time (s); speed {spd.min():.0f}-{spd.max():.0f} rpm')
-    ax.set_title('waterfall: log10 amplitude (um)')
-    return fig
+    return {'f': f[sel], 'rows': rows_y, 'log_amplitude': img, 'speed_rpm': spd,
+            'monotonic': monotonic}
 
 
 def strip(result: dict) -> dict:
@@ -308,5 +235,5 @@ def strip(result: dict) -> dict:
     return {k: v for k, v in result.items() if not k.startswith('_')}
 
 
-__all__ = ['recording_info', 'envelope_analysis', 'envelope_figure', 'runup_analysis',
-           'bode_figure', 'waterfall_figure', 'speed_knots', 'defect_targets', 'strip']
+__all__ = ['recording_info', 'envelope_analysis', 'runup_analysis', 'waterfall_data',
+           'speed_knots', 'defect_targets', 'strip']

@@ -2,19 +2,12 @@
 
 from __future__ import annotations
 
-from ...cli.flags import finish, model_args
-
-FIG3_MARKS = [(0.0, 161.91e6, 'paper 161.91'), (10.0, 64.87e6, 'paper 64.87')]
-FIG6_MARKS = [(2.0, 222.3e6, 'paper 222.3'), (20.0, 245.14e6, 'paper 245.14')]
+from ...cli.flags import command, finish, output_arg
 
 
 def add_parsers(sub) -> None:
-    s = sub.add_parser(
-        'stiffness', help='support stiffness against clearance and interference (Figs. 3, 6)',
-        description="One bearing's outer-ring stiffness against clearance fit (paper Fig. 3) "
-                    'and inner-ring stiffness against interference fit (Fig. 6), one curve '
-                    'per speed; stiffness in N/m in --json, kN/mm on the plots.')
-    model_args(s)
+    s = command(sub, 'stiffness', cmd_stiffness,
+                help='support stiffness against clearance and interference (Figs. 3, 6)')
     s.add_argument('--bearing', default='both',
                    help='7009C (front), 7008C (rear) or both (default)')
     s.add_argument('--speed-rpm', type=float, nargs='+',
@@ -26,12 +19,13 @@ def add_parsers(sub) -> None:
     s.add_argument('--interference-um', type=float, nargs='+',
                    default=[float(i) for i in range(2, 23, 2)], metavar='UM',
                    help='inner-ring interference fits to evaluate (default 2..22)')
-    s.add_argument('--output', metavar='PNG', default=None,
-                   help='draw the Fig. 3 / Fig. 6 analogues to this PNG')
-    s.set_defaults(func=cmd_stiffness)
+    output_arg(s, 'draw the Fig. 3 / Fig. 6 analogues to this PNG')
 
 
 def cmd_stiffness(args) -> int:
+    """One bearing's outer-ring stiffness against clearance fit (paper Fig. 3) and inner-ring
+    stiffness against interference fit (Fig. 6), one curve per speed; stiffness in N/m in
+    --json, kN/mm on the plots."""
     import numpy as np
 
     from ...core.params import RPM, UM, load_model, validate_inputs
@@ -89,6 +83,7 @@ def _draw_stiffness(model, names, sides, args, curves_in) -> str:
     import numpy as np
 
     from .. import plots
+    from ..plots import FIG3_MARKS, FIG6_MARKS
     from ...core.clearance import outer_ring_state
     from ...core.interference import inner_ring_stiffness_table
     from ...core.params import RPM, UM
