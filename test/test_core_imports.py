@@ -1,38 +1,56 @@
-"""The core is importable anywhere: it must not load rclpy, mcap or matplotlib."""
+"""The core is importable anywhere: it must not load rclpy, mcap, matplotlib or argparse; the
+engine and the interface table no rclpy. Every module and subpackage is found by walking the
+package (pkgutil), so a new one (core.flexible and below) is checked without a list to edit."""
 
 import subprocess
 import sys
 
+from layout_rules import PACKAGE_DIR, banned_in_source, loaded_by, source_of, walk
 
-CORE = ('params', 'clearance', 'interference', 'stiffness', 'paper_fit', 'rotor', 'lumped',
-        'dynamics', 'analysis', 'signals', 'vibrometer')
-ENGINE = ('settings', 'integrator', 'worker', 'measurement', 'diagnostics', 'messages',
-          'pipeline', 'sinks', 'headless')
+CORE_BANNED = ('rclpy', 'mcap', 'matplotlib', 'argparse', 'rosbags')
+ROS_BANNED = ('rclpy', 'matplotlib', 'sensor_msgs', 'std_msgs', 'rcl_interfaces')
+# what the core may import of ours: itself only (layers point down)
+ABOVE_CORE = tuple(f'spindle_sim.{p}' for p in ('engine', 'io', 'ros', 'cli', 'features'))
 
 
-def _loaded(modules, banned):
-    code = (f'import sys, {", ".join(modules)}\n'
-            'bad = [m for m in sys.modules if m.split(".")[0] in '
-            f'{tuple(banned)!r}]\n'
-            'print(",".join(bad))')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
-    return out.stdout.strip()
+def test_the_walk_lists_every_core_module_and_subpackage():
+    core = walk('spindle_sim.core')
+    files = {p.relative_to(PACKAGE_DIR).with_suffix('').as_posix()
+             for p in (PACKAGE_DIR / 'core').rglob('*.py')}
+    assert 'spindle_sim.core.flexible' in core and 'spindle_sim.core.flexible.campbell' in core
+    assert len(core) == len(files)                    # one name per file, __init__ included
+
+
+def test_core_sources_import_no_rclpy_mcap_matplotlib_argparse_nor_a_layer_above():
+    """In the source, anywhere (also inside functions)."""
+    bad = {m: banned_in_source(source_of(m), m, CORE_BANNED, ABOVE_CORE)
+           for m in walk('spindle_sim.core')}
+    assert {m: b for m, b in bad.items() if b} == {}
 
 
 def test_core_imports_no_rclpy():
-    assert _loaded([f'spindle_sim.core.{m}' for m in CORE] + ['spindle_sim.core.rotor'],
-                   ('rclpy', 'mcap', 'matplotlib', 'rosbags')) == ''
+    """At run time: importing every core module loads none of them (argparse: none of ours
+    imports it; scipy loads it through numpy.testing)."""
+    r = loaded_by(walk('spindle_sim.core'), CORE_BANNED)
+    assert r['importers'] == []
+    assert set(r['loaded_after']) <= {'argparse'}
 
 
 def test_engine_and_interface_import_no_rclpy():
     """The engine the node drives runs anywhere: no rclpy, no ROS message packages."""
-    assert _loaded([f'spindle_sim.engine.{m}' for m in ENGINE] + ['spindle_sim.interface'],
-                   ('rclpy', 'matplotlib', 'sensor_msgs', 'std_msgs', 'rcl_interfaces')) == ''
+    mods = walk('spindle_sim.engine') + ['spindle_sim.interface']
+    r = loaded_by(mods, ROS_BANNED)
+    assert r['importers'] == [] and r['loaded_after'] == {}
+    bad = {m: banned_in_source(source_of(m), m, ROS_BANNED) for m in mods}
+    assert {m: b for m, b in bad.items() if b} == {}
 
 
 def test_import_detector_can_fail():
-    """The same probe sees rclpy when something imports it (so the test above can fail)."""
+    """The same probe sees rclpy when something imports it (so the tests above can fail)."""
     code = ('import sys, rclpy\n'
             'print([m for m in sys.modules if m.split(".")[0] == "rclpy"][:1])')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert 'rclpy' in out.stdout
+    r = loaded_by(['spindle_sim.ros.types'], ('rclpy',))
+    assert ('spindle_sim.ros.types', 'rclpy.qos') in r['importers']
+    assert r['loaded_after'] == {'rclpy': 'spindle_sim.ros.types'}
