@@ -115,7 +115,8 @@ def test_qos_overrides_from_a_params_file(ctx, tmp_path):
 @pytest.mark.parametrize('n_hogs', [1])
 def test_decimated_stream_complete_with_a_cpu_hog(ctx, tmp_path, n_hogs):
     """Reliable keep last 10 in another process, a busy process beside the node: at least 99 %
-    of the decimated samples arrive (README's claim), over 8 s."""
+    of the decimated samples arrive (README's claim), over 2000 of them counted (not a wall
+    time: how fast they come is bench/bench_pacing.py's)."""
     proc = run_node(node_command() + ['--ros-args', '-p', 'real_time_factor:=1.0'], tmp_path)
     sub = Node('decimated_hog_check', context=ctx)
     got = []
@@ -133,9 +134,9 @@ def test_decimated_stream_complete_with_a_cpu_hog(ctx, tmp_path, n_hogs):
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.01)
         got.clear()
-        end = time.monotonic() + 8.0
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
+        spin_until(ex, lambda: proc.poll() is not None or len(got) >= 2000, 50.0,
+                   '2000 decimated samples beside the hog')    # a guard, not a speed bound
+        assert proc.poll() is None, (tmp_path / 'node.err').read_text()
     finally:
         stop_hogs(hog)
         sub.destroy_node()
@@ -143,7 +144,7 @@ def test_decimated_stream_complete_with_a_cpu_hog(ctx, tmp_path, n_hogs):
         if proc.poll() is None:
             sigint_and_wait(proc, tmp_path)
     ns = np.array(got)
-    assert ns.size >= 2000, ns.size          # the node kept running (>= 2 s of the 8 s)
+    assert ns.size >= 2000, ns.size          # the node kept running
     expected = (ns.max() - ns.min()) // 1_000_000 + 1
     assert np.unique(ns).size >= 0.99 * expected, (np.unique(ns).size, expected,
                                                    os.getloadavg())
@@ -161,9 +162,10 @@ time.sleep(120)                           # never spins: its reader fills up and
 
 
 def test_killed_stalled_subscribers_do_not_stall_the_node(ctx, tmp_path):
-    """Three subscribers of the 1 kHz stream that never read, SIGKILLed: every /diagnostics
-    interval after the kill reports a real-time factor >= 0.9 (the node's own figure:
-    simulated time published over wall time since the previous report)."""
+    """Three subscribers of the 1 kHz stream that never read, SIGKILLed: the node goes on,
+    its /diagnostics report 8 s more of simulated time published after the kill, rising from
+    report to report. Counted in simulated time, not timed: the real-time factor after the
+    kill (target >= 0.95) is bench/bench_killed_subscribers.py's figure."""
     from diagnostic_msgs.msg import DiagnosticArray
     proc = run_node(node_command() + ['--ros-args', '-p', 'real_time_factor:=1.0'], tmp_path)
     sub = Node('killed_subscribers_check', context=ctx)
@@ -190,8 +192,12 @@ def test_killed_stalled_subscribers_do_not_stall_the_node(ctx, tmp_path):
         spin(6.0)                                    # discovered, their readers full
         for s in stalled:
             s.send_signal(signal.SIGKILL)
-        t_kill = time.monotonic()
-        spin(12.0)
+        n_kill = len(diags)
+        sim_kill = float(diags[-1][1]['sim_time_s'])
+        spin_until(ex, lambda: proc.poll() is not None or
+                   float(diags[-1][1]['sim_time_s']) >= sim_kill + 8.0, 90.0,
+                   '8 s of simulated time after the kill')    # a guard, not a speed bound
+        assert proc.poll() is None, (tmp_path / 'node.err').read_text()
     finally:
         for s in stalled:
             if s.poll() is None:
@@ -201,7 +207,5 @@ def test_killed_stalled_subscribers_do_not_stall_the_node(ctx, tmp_path):
         ex.shutdown(timeout_sec=1.0)
         if proc.poll() is None:
             sigint_and_wait(proc, tmp_path)
-    after = [d for t, d in diags if t > t_kill + 1.0]       # intervals wholly after the kill
-    assert len(after) >= 8, len(after)
-    rtf = [float(d['real_time_factor']) for d in after]
-    assert min(rtf) >= 0.9, (rtf, os.getloadavg())
+    sim = [float(d['sim_time_s']) for _, d in diags[n_kill:]]
+    assert sim[-1] >= sim_kill + 8.0 and np.all(np.diff(sim) > 0), sim

@@ -56,7 +56,7 @@ def test_replay_to_a_subscriber(tmp_path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import PointCloud2
 
-    from spindle_sim.ros.messages import cloud_to_arrays
+    from spindle_sim.ros.messages import cloud_to_arrays, time_ns
     from spindle_sim.ros.replay import ReplayNode, qos_of
 
     path = tmp_path / 'rec.mcap'
@@ -67,10 +67,9 @@ def test_replay_to_a_subscriber(tmp_path):
     rclpy.init(context=ctx)
     try:
         sub_node = rclpy.create_node('replay_test_sub', context=ctx)
-        got, clocks, arrival = [], [], []
+        got, clocks = [], []
         sub_node.create_subscription(
-            PointCloud2, '/vibrometer/displacement',
-            lambda m: (got.append(m), arrival.append(time.monotonic())),
+            PointCloud2, '/vibrometer/displacement', got.append,
             qos_of(src.topics['/vibrometer/displacement']))
         sub_node.create_subscription(Clock, '/clock', lambda m: clocks.append(m),
                                      qos_of(src.topics['/clock']))
@@ -92,10 +91,10 @@ def test_replay_to_a_subscriber(tmp_path):
         assert len(clocks) >= 1                  # /clock is best effort, keep last 1
         xs = np.concatenate([cloud_to_arrays(m)[1] for m in got])
         np.testing.assert_array_equal(xs, x)
-        # original timing at rate 2: 20 blocks 10 ms apart arrive over ~95 ms, not at once
-        # (no upper bound: a slow machine may take longer)
-        span = arrival[-1] - arrival[0]
-        assert span > 0.06
+        # every block once, in the recording's order (counted, not timed: the original timing
+        # at rate 2, 20 blocks over ~95 ms and not at once, is bench/bench_pacing.py's figure)
+        stamps = [time_ns(m.header.stamp) for m in got]
+        assert stamps == sorted(set(stamps)) and len(stamps) == BLOCKS
         node.destroy_node()
         sub_node.destroy_node()
     finally:
