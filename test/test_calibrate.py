@@ -67,18 +67,18 @@ def test_synthetic_truth_is_recovered_and_held_out_speeds_predicted(records, cap
     # started from the model's defaults, not from anything the records carry
     assert s['start'] == pytest.approx({'unbalance_gmm': 20.0, 'unbalance_phase_deg': 0.0,
                                         'damping_loss_factor': 0.01})
-    # the held-out speeds, predicted within 0.5 % (amplitudes above 0.1 um; achieved 0.09 %),
-    # 3 % (below, near the vibrometer's noise floor; achieved 1.05 %), 0.3 deg (phases;
-    # achieved 0.07 deg)
+    # the held-out speeds, predicted within 0.2 % (amplitudes above 0.1 um; achieved 0.084 %),
+    # 2 % (below, near the vibrometer's noise floor; achieved 1.05 %), 0.15 deg (phases;
+    # achieved 0.071 deg): MODEL.md section 7
     held = s['holdout']
     assert {r['speed_rpm'] for r in held} == set(HOLDOUT_SPEEDS)
     for r in held:
         if r['unit'] == 'deg':
-            assert abs(r['error']) <= 0.3, r
+            assert abs(r['error']) <= 0.15, r
         elif r['measured'] > 0.1:
-            assert abs(r['pct_error']) <= 0.5, r
+            assert abs(r['pct_error']) <= 0.2, r
         else:
-            assert abs(r['pct_error']) <= 3.0, r
+            assert abs(r['pct_error']) <= 2.0, r
     assert len(np.array(s['correlation'])) == 3
     # the calibrated model: --config of every command and the node's model_config accept it
     names = {p.name for p in out.iterdir()}

@@ -92,9 +92,9 @@ def test_clearance_and_unbalance_recovered_with_a_non_periodic_record_left_out(t
     assert code == 0, err
     assert s['verdict'] == 'fits' and s['fit_ok'] and s['exit_status'] == 0
     f = s['fitted']
-    # achieved 7.0004 um and 34.995 g mm: within 5 % is the promise
-    assert f['clearance_um']['value'] == pytest.approx(7.0, rel=0.05)
-    assert f['unbalance_gmm']['value'] == pytest.approx(35.0, rel=0.05)
+    # achieved 7.0004 um and 34.995 g mm (MODEL.md section 8): asserted to 0.1 %
+    assert f['clearance_um']['value'] == pytest.approx(7.0, rel=1e-3)
+    assert f['unbalance_gmm']['value'] == pytest.approx(35.0, rel=1e-3)
     assert f['clearance_um']['bounds'] == [0.0, 16.0]
     for n in ('clearance_um', 'unbalance_gmm'):
         lo, hi = f[n]['ci95']
@@ -113,8 +113,8 @@ def test_the_new_users_case_is_recovered_or_refused_never_confidently_wrong(trut
     paths = [_record(truth, n, 4.0) for n in (8000, 10000, 12000)]
     code, s, err = _run(capsys, *paths, '--fit', 'unbalance_gmm', '--output', tmp_path / 'o')
     v = s['fitted']['unbalance_gmm']
-    if code == 0:
-        assert v['value'] == pytest.approx(35.0, rel=0.05)
+    if code == 0:                   # MODEL.md section 8: 34.9997 g mm from the two periodic
+        assert v['value'] == pytest.approx(35.0, rel=1e-3)
     else:
         assert code == C.EXIT_DOES_NOT_FIT and v['ci95'] is None
     assert v['value'] != pytest.approx(20.0, rel=1e-3) or v['ci95'] is None
@@ -132,7 +132,8 @@ def test_a_one_row_table_fits_its_one_parameter_exactly(truth, capsys, tmp_path)
     assert code == 0, err
     assert s['verdict'] == 'exact' and 'fitted exactly' in s['message']
     v = s['fitted']['unbalance_gmm']
-    assert v['value'] == pytest.approx(35.0, rel=0.01) and v['ci95'] is None
+    # MODEL.md section 8: 34.999 g mm, exact; asserted to 0.1 %
+    assert v['value'] == pytest.approx(35.0, rel=1e-3) and v['ci95'] is None
     assert abs(s['residuals'][0]['sigma_error']) < 0.1
 
 

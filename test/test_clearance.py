@@ -78,10 +78,12 @@ def test_horizontal_stiffness_of_ring_in_bore_is_pendulum_like(model):
 
 
 def test_fig3_values(model):
+    """MODEL.md: 161.90 (paper 161.91, -0.006 %) and 64.87 kN/mm (k and T_p fitted to both);
+    asserted to 0.01 %."""
     speed = 10000 * RPM
-    assert cl.outer_ring_stiffness(model, 'left', 0.0, speed) == pytest.approx(161.91e6, rel=0.03)
+    assert cl.outer_ring_stiffness(model, 'left', 0.0, speed) == pytest.approx(161.91e6, rel=1e-4)
     assert cl.outer_ring_stiffness(model, 'left', 10 * UM, speed) == pytest.approx(64.87e6,
-                                                                                   rel=0.03)
+                                                                                   rel=1e-4)
 
 
 def test_stiffness_falls_nonlinearly_with_clearance(model):

@@ -27,8 +27,9 @@ def k_um(model, di_um, rpm, side='left'):
 def test_brewe_hamrock_constants_match_independent_figures(model):
     k_i, k_o = it.hertz_constants_brewe_hamrock(model.front, model.ring_material,
                                                 model.ball_material)
-    assert k_i == pytest.approx(2.87e10, rel=0.01)
-    assert k_o == pytest.approx(2.57e10, rel=0.01)
+    # MODEL.md: 2.866e10 / 2.573e10 against the notes' 2.87e10 / 2.57e10 (their 3 digits)
+    assert k_i == pytest.approx(2.87e10, rel=0.002)
+    assert k_o == pytest.approx(2.57e10, rel=0.002)
 
 
 @pytest.mark.parametrize('side', ['left', 'right'])
@@ -36,8 +37,9 @@ def test_exact_hertz_agrees_with_brewe_hamrock(model, side):
     b = model.bearing(side)
     exact = it.hertz_constants(b, model.ring_material, model.ball_material)
     approx = it.hertz_constants_brewe_hamrock(b, model.ring_material, model.ball_material)
-    for e, a in zip(exact, approx):
-        assert e == pytest.approx(a, rel=0.03)
+    # MODEL.md, 7009C: exact 2.824e10 / 2.575e10 against 2.866e10 / 2.573e10 (-1.5 %, +0.1 %)
+    for e, a, tol in zip(exact, approx, (0.02, 0.002)):
+        assert e == pytest.approx(a, rel=tol)
     assert exact[0] > exact[1]              # the inner contact (conformal less) is stiffer
 
 
@@ -55,10 +57,10 @@ def test_eq12_and_free_angle(model):
     assert fd.u_f == pytest.approx(b.bore_d * 10 * UM / b.inner_groove_d, rel=1e-12)
     assert (fd.u_r, fd.u_c, fd.u_a) == (0.0, 0.0, 0.0)         # at rest: no rise, no spin
     assert it.free_contact_angle(model, b, 0.0, 0.0) == pytest.approx(b.contact_angle, abs=1e-12)
-    # notes: "about 14.4 deg -> 9.9 deg" from 2 to 20 um
+    # notes: "about 14.4 deg -> 9.9 deg" from 2 to 20 um; MODEL.md: 14.58 -> 10.05 deg
     a2 = math.degrees(it.free_contact_angle(model, b, 2 * UM, 0.0))
     a20 = math.degrees(it.free_contact_angle(model, b, 20 * UM, 0.0))
-    assert a2 == pytest.approx(14.4, abs=0.25) and a20 == pytest.approx(9.9, abs=0.25)
+    assert a2 == pytest.approx(14.4, abs=0.2) and a20 == pytest.approx(9.9, abs=0.2)
     # at speed the thermal and centrifugal growths change the clearance of Eq. (13)
     fd = it.fit_displacements(model, b, 2 * UM, 10000 * RPM)
     bd = 2 * b.total_curvature * b.ball_d
@@ -174,12 +176,14 @@ def test_axial_offset_ua_is_absorbed_by_the_force_controlled_preload(model):
 
 
 # --- Fig. 6 -------------------------------------------------------------------------------------
+# MODEL.md: 249.8 (paper 245.14, +1.9 %) and 218.1 kN/mm (paper 222.3, -1.9 %): one temperature
+# for both points, which it cannot meet both exactly; asserted to 2 %
 def test_fig6_20um_point(model):
-    assert k_um(model, 20.0, 10000) == pytest.approx(FIG6_10K[20.0], rel=0.03)
+    assert k_um(model, 20.0, 10000) == pytest.approx(FIG6_10K[20.0], rel=0.02)
 
 
 def test_fig6_2um_point(model):
-    assert k_um(model, 2.0, 10000) == pytest.approx(FIG6_10K[2.0], rel=0.03)
+    assert k_um(model, 2.0, 10000) == pytest.approx(FIG6_10K[2.0], rel=0.02)
 
 
 def test_fig6_rises_with_interference_convex(model):
@@ -195,7 +199,8 @@ def test_fig6_falls_with_speed(model):
     rpm = [0, 5000, 10000, 15000, 20000]
     k = np.array([k_um(model, 10.0, n) for n in rpm])
     assert np.all(np.diff(k) < 0)
-    # notes' independent figures at 10 um: 240 / 235 / 210 / 166 at 0 / 10k / 15k / 20k rpm
+    # notes' independent figures at 10 um: 240 / 235 / 210 / 166 at 0 / 10k / 15k / 20k rpm;
+    # MODEL.md's table (heated): 238.9 / 231.5 / 205.4 / 161.5, at most -2.7 %
     np.testing.assert_allclose(k[[0, 2, 3, 4]], [240e6, 235e6, 210e6, 166e6], rtol=0.03)
     signed = replace(cold(model), gyroscopic_moment='signed')
     kc = np.array([k_um(signed, 10.0, n) for n in rpm])
@@ -205,9 +210,10 @@ def test_fig6_falls_with_speed(model):
 def test_notes_figures_are_the_magnitude_gyroscopic_sense_without_heat(model):
     """The notes' independent Jones figures come back with |M_g| in Harris' form, no heat."""
     m = replace(cold(model), gyroscopic_moment='magnitude')
+    # MODEL.md: 221.5 / 235.1 / 253.8 (at most +0.12 %) and 238.9 at rest (-0.46 %)
     for di, ref in [(2, 221.5e6), (10, 235.0e6), (20, 253.5e6)]:
-        assert k_um(m, di, 10000) == pytest.approx(ref, rel=0.005)
-    assert k_um(m, 10, 0) == pytest.approx(240e6, rel=0.01)
+        assert k_um(m, di, 10000) == pytest.approx(ref, rel=0.002)
+    assert k_um(m, 10, 0) == pytest.approx(240e6, rel=0.005)
 
 
 # --- table, domain, errors ----------------------------------------------------------------------
