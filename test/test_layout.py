@@ -6,7 +6,8 @@ run on a planted violation so that the rule can fail:
   modules that does (a feature's cli / plots, spindle_sim.features.plots, spindle_sim.cli);
 - no module at the package root but __init__.py, interface.py and warmup.py;
 - no two modules whose names differ only by a suffix (calibrate / calibration, measure /
-  measured, replay / replay_source).
+  measured, replay / replay_source);
+- ros is the only importer of rclpy and the ROS message packages.
 
 The core's and the engine's imports are test_core_imports.py's.
 """
@@ -89,6 +90,20 @@ def test_the_run_time_check_sees_a_planted_import(tmp_path):
     assert ('fakepkg.plots', 'matplotlib') in r['importers']
     assert ('fakepkg.compute', 'argparse') in r['importers']
     assert r['loaded_after']['matplotlib'] == 'fakepkg.compute'
+
+
+# --- ros alone imports rclpy -------------------------------------------------------------
+ROS = ('rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'geometry_msgs', 'rosgraph_msgs',
+       'diagnostic_msgs', 'rcl_interfaces')
+
+
+def test_only_ros_imports_rclpy_or_ros_messages():
+    outside = [m for m in walk() if not m.startswith('spindle_sim.ros')]
+    bad = {m: banned_in_source(source_of(m), m, ROS) for m in outside}
+    assert {m: b for m, b in bad.items() if b} == {}
+    # the check can fail: it sees ros.types' rclpy
+    assert 'rclpy.qos' in banned_in_source(source_of('spindle_sim.ros.types'),
+                                           'spindle_sim.ros.types', ROS)
 
 
 # --- the package root ---------------------------------------------------------------------
