@@ -177,6 +177,16 @@ def test_readme_has_commands():
     assert re.search(r'^make test\b', (ROOT / '.ci' / 'run').read_text(), re.M)
 
 
+def test_every_block_keeps_discovery_local_first():
+    """README's rule: each block of commands sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST first."""
+    for start, lines in shell_blocks(TEXT):
+        first = next((x.strip() for x in lines if x.strip() and not x.lstrip().startswith('#')),
+                     '')
+        assert first.split('#')[0].strip() == 'export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST', (
+            f'README.md line {start}: the block does not begin with '
+            'export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
+
+
 def test_every_ros_command_keeps_discovery_local():
     """README's rule: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST before any ROS process."""
     for cmd in COMMANDS:
