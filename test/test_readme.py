@@ -133,8 +133,10 @@ def clone(tmp_path_factory):
 
 def _env():
     env = dict(os.environ)
-    # as in a fresh shell: a venv of the caller's own is not active
-    env.pop('VIRTUAL_ENV', None)
+    # as in a fresh shell: no venv of the caller's active, not inside the caller's make
+    # (make test runs these tests: a sub-make would print 'Entering directory' lines)
+    for name in ('VIRTUAL_ENV', 'MAKEFLAGS', 'MFLAGS', 'MAKELEVEL', 'MAKEOVERRIDES'):
+        env.pop(name, None)
     env['MPLBACKEND'] = 'Agg'
     return env
 
@@ -243,7 +245,7 @@ def _run_until_ctrl_c(clone: Path, cmd: Command) -> None:
     def pump(stream, key):
         for line in stream:
             with cv:
-                if line.strip() not in echo:
+                if line.strip() not in echo and not re.match(r'make(\[\d+\])?: ', line):
                     seen[key].append(line)
                 cv.notify_all()
         with cv:
