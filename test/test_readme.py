@@ -353,3 +353,30 @@ def test_ros_doc_lists_every_parameter_with_its_default():
         if shown != want:
             wrong.append(f'{spec.name}: {shown} in the table, {want} declared')
     assert not wrong, 'docs/ros.md parameter table: ' + '; '.join(wrong)
+
+
+def test_readme_topic_table_is_the_interface_table():
+    """README's topic table says what spindle_sim/interface.py says: type, QoS, rate."""
+    from spindle_sim.interface import TOPICS
+    rows = {}
+    for line in TEXT.splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        if len(cells) == 6 and cells[0].startswith('`') and cells[1].startswith('`'):
+            rows[cells[0].strip('`')] = cells
+    wrong = []
+    for t in TOPICS:
+        if t.name not in rows:
+            wrong.append(f'{t.name}: no row')
+            continue
+        name, typ, qos, _units, rate, _tools = rows[t.name]
+        if typ.strip('`') != t.type.replace('/msg/', '/'):
+            wrong.append(f'{t.name}: type {typ}, the table {t.type}')
+        words = [t.qos.reliability.replace('_', ' ')]
+        if t.qos.durability != 'volatile':
+            words.append(t.qos.durability.replace('_', ' '))
+        want = ', '.join(words + [f'keep last {t.qos.depth}'])
+        if qos != want:
+            wrong.append(f'{t.name}: QoS {qos!r}, the table {want!r}')
+        if rate != t.rate:
+            wrong.append(f'{t.name}: rate {rate!r}, the table {t.rate!r}')
+    assert not wrong, 'README.md topic table: ' + '; '.join(wrong)
