@@ -380,3 +380,49 @@ def test_readme_topic_table_is_the_interface_table():
         if rate != t.rate:
             wrong.append(f'{t.name}: rate {rate!r}, the table {t.rate!r}')
     assert not wrong, 'README.md topic table: ' + '; '.join(wrong)
+
+
+# -- docs/cli.md names the keys of every --json output it documents (short runs) ----------
+JSON_RUNS = [
+    ('stiffness', ['stiffness', '--bearing', '7009C', '--speed-rpm', '10000',
+                   '--clearance-um', '0', '10', '--interference-um', '2', '20']),
+    ('simulate', ['simulate', '--duration-s', '0.3']),
+    ('simulate', ['simulate', '--duration-s', '0.3', '--out', 'run.mcap']),
+    ('spectrum', ['spectrum', '--duration-s', '0.3']),
+    ('poincare', ['poincare', '--revs', '40', '--transient-revs', '20']),
+    ('fitmap', ['fitmap', '--speed-rpm', '4500', '--clearance-um', '2', '6',
+                '--interference-um', '10', '--revs', '40', '--transient-revs', '20',
+                '--no-progress']),
+    ('bearing-frequencies', ['bearing-frequencies', '--bearing', '7009C', '--speed-rpm',
+                             '10000']),
+    ('analyze', ['analyze', 'run.mcap']),
+    ('mcap-recover', ['mcap-recover', 'run.mcap', 'copy.mcap']),
+]
+
+
+def _keys(value, prefix=''):
+    """Keys of a JSON output: the top level, and those of rows (lists of objects)."""
+    out = set()
+    if isinstance(value, dict):
+        for k, v in value.items():
+            out.add(k)
+            if isinstance(v, list) and v and isinstance(v[0], dict):
+                out |= set(v[0])
+    return out
+
+
+def test_cli_doc_names_every_json_key(tmp_path):
+    if not (VENV_BIN / 'spindle-sim').exists():
+        pytest.skip("spindle-sim is not installed in this interpreter's venv")
+    doc = (ROOT / 'docs' / 'cli.md').read_text(encoding='utf-8')
+    missing = []
+    for sub, args in JSON_RUNS:
+        r = subprocess.run([str(VENV_BIN / 'spindle-sim'), *args, '--json'], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=RUN_TIMEOUT_S, env=_env())
+        assert r.returncode == 0, f'spindle-sim {" ".join(args)}: {r.stderr[-2000:]}'
+        section = re.search(rf'^## `{re.escape(sub)}`.*?(?=^## |\Z)', doc, re.M | re.S)
+        body = section.group(0) if section else ''
+        for key in sorted(_keys(json.loads(r.stdout))):
+            if not re.search(rf'`{re.escape(key)}`', body):
+                missing.append(f'{sub}: {key}')
+    assert not missing, f'docs/cli.md does not name these --json keys: {", ".join(missing)}'
