@@ -18,10 +18,14 @@ The rule for commands that are not run as-is is a tag in the command's trailing 
     skipped, with REASON (e.g. it needs the ``ros2`` CLI of a ROS 2 install, or it is the test
     command itself).
 
-Any other command, such as one added to README later, is run. Also checked: every block that
-starts a ROS process sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` before it, README stays
-within 250 lines, its links point at files that exist, and docs/cli.md names every subcommand
-and every flag that ``spindle-sim SUBCOMMAND --help`` lists.
+Any other command, such as one added to README later, is run.
+
+Also checked, so that the documentation stays true to the code: every README block begins with
+``export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; README stays within 250 lines; its topic
+table says what ``spindle_sim/interface.py`` says; the relative links (and #anchors) of README,
+CHANGELOG, MODEL.md and docs/ resolve; docs/cli.md names every subcommand, every flag that
+``spindle-sim SUBCOMMAND --help`` lists and every key of the ``--json`` outputs of short runs;
+docs/ros.md's parameter table lists every parameter with its declared default.
 """
 
 from __future__ import annotations
