@@ -87,7 +87,10 @@ class LumpedRotor(RotorModel):
             system, pos, dyn.STEP_SAFETY * sample_period / s) <= 1.0 + 1e-12), most)
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None, force=None):
+                  history=None, force=None, rows=None):
+        if rows is not None:
+            return self._rows_of(self.integrate, rows, out, y, dt, nsteps, phase0, omega,
+                                 alpha, system, stride, history, force)
         if force is not None and force.shape[0]:
             return dyn.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha,
                                         *system.kernel_args, out, stride, force, max(1, stride))

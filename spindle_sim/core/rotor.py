@@ -30,6 +30,8 @@ method                     what it gives
 ``run_cases``              parallel once-per-revolution runs of many systems (sweeps)
 ``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
 ``probe``                  (N, 2) displacement (x, y) the probe sees at a station, from states
+``probe_rows``             the state's coordinates of the probe's (x, y) and velocities: all
+                           the engine needs per sample (``integrate(..., rows=)``)
 ``orbit_size``             the probe orbit's extent from a sweep case's position extrema
 ``with_unbalance``         the same system with another unbalance (no rebuild)
 ``supports``               per-side support values for diagnostics (SI)
@@ -125,7 +127,7 @@ class RotorModel(abc.ABC):
 
     @abc.abstractmethod
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None, force=None):
+                  history=None, force=None, rows=None):
         """Advance ``y`` in place by ``nsteps`` steps; every ``stride``-th state into ``out``.
         ``history`` (of :meth:`new_history`) lets a multistep integrator continue the previous
         call of a run. Returns (status, steps done); status 0 is ok.
@@ -134,7 +136,31 @@ class RotorModel(abc.ABC):
         the front and at the rear bearing, the same taken off that side's outer ring (a
         bearing's internal force pair, e.g. a defect's, :mod:`.bearing_faults`); row r acts,
         constant, over steps [r * stride, (r + 1) * stride): one row per output sample. None or
-        no rows: the unforced kernel, bit for bit."""
+        no rows: the unforced kernel, bit for bit.
+
+        ``rows`` (optional): only these coordinates of each state into ``out`` (N, len(rows)),
+        the same values as the full state's columns, bit for bit (None: all); ``y`` is the
+        whole state at the end all the same. An integrator that makes the whole state at every
+        step anyway takes the columns (:meth:`_rows_of`); the flexible rotor's exponential one
+        makes only these (:meth:`probe_rows`: what the engine needs per sample)."""
+
+    def _rows_of(self, integrate, rows, out, *args):
+        """``integrate`` (this model's, rows=None) into a whole-state buffer, then the columns
+        ``rows`` of it into ``out``: for integrators that make the whole state per step."""
+        y, dt, nsteps, phase0, omega, alpha, system, stride, history, force = args
+        full = np.empty((out.shape[0], self.n_state))
+        status, done = integrate(y, dt, nsteps, phase0, omega, alpha, system, full, stride,
+                                 history, force)
+        out[:] = full[:, np.asarray(rows, dtype=np.int64)]
+        return status, done
+
+    def probe_rows(self, station: str | None = None) -> tuple:
+        """The state's coordinates of the probe's (x, y) and of their velocities, in that
+        order: all the engine needs of each sample (:meth:`probe` and :meth:`probe_velocity`
+        of a state are these columns)."""
+        i = self.probe_index(station)
+        nd = self.n_dof
+        return (i, i + 1, nd + i, nd + i + 1)
 
     @abc.abstractmethod
     def good_rows(self, steps: int, stride: int) -> int:

@@ -20,7 +20,7 @@ from ..core.params import RUN_RANGES, check_range
 from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..interface import TOPICS, recorded_keys
 from . import settings as S
-from .integrator import CHUNK_BLOCKS, Integrator
+from .integrator import CHUNK_BLOCKS, Integrator, probe_xy
 
 HARMONIC_ORDERS = (0.5, 1.0, 2.0, 3.0)
 
@@ -171,8 +171,11 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     fs = values['sample_rate_hz']
     skip = int(round(transient_s * fs))
     f_rot = values['speed_rpm'] / 60.0
+    # every state only when it is written out; else the probe's rows (the flexible rotor's
+    # exponential integrator then makes no more of each sample)
     integ = Integrator(values, model, rotor, log or StderrLog(False),
-                       values.get('probe_station') or None)
+                       values.get('probe_station') or None,
+                       outputs='state' if data else 'probe')
     fit = HarmonicFit(fs, f_rot, HARMONIC_ORDERS, total - skip, channels=2)
     ext = OrbitExtent()
     names = ['t_s'] + [f'{n}_m' for n in rotor.dof_names]
@@ -184,7 +187,7 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
         while done < total:
             blk = integ.chunk(CHUNK_BLOCKS, sync=True, most=total - done)
             n = blk.states.shape[0]
-            xy = rotor.probe(blk.states, integ.station)
+            xy = probe_xy(blk, rotor, integ.station)
             a = max(0, skip - done)
             if a < n:
                 ext.add(xy[a:])

@@ -71,23 +71,44 @@ class RawBlock:
     steady: bool               # not ramping (speed nor fits)
     epoch: int                 # changes whenever the dynamics changed (Poincare restart)
     block: int                 # samples per published message (states holds whole blocks)
+    # the state's coordinates in ``states``' columns; None: the whole state. The engine's
+    # chunks hold :meth:`RotorModel.probe_rows` only (probe x, y, vx, vy: see probe_xy)
+    columns: tuple | None = None
     changes: dict = field(default_factory=dict)   # changes for the measuring side
     diverged: str | None = None
     events: list = field(default_factory=list)    # scenario actions at this chunk's start:
                                                   # (boundary sample index, Action, extra)
 
 
+def probe_xy(blk: RawBlock, rotor, station: str) -> np.ndarray:
+    """(N, 2) the probe's (x, y) of a chunk's samples (a view)."""
+    return rotor.probe(blk.states, station) if blk.columns is None else blk.states[:, :2]
+
+
+def probe_velocity(blk: RawBlock, rows: np.ndarray, rotor, station: str) -> np.ndarray:
+    """(N, 2) the probe's velocity of rows of a chunk's ``states``."""
+    return rotor.probe_velocity(rows, station) if blk.columns is None else rows[:, 2:4]
+
+
 class Integrator:
     """The rotor integrated chunk by chunk. :meth:`apply` is thread-safe; the rest runs on
-    one thread (the integrate thread, or the caller's when headless)."""
+    one thread (the integrate thread, or the caller's when headless).
+
+    ``outputs``: 'state' (every chunk holds each sample's whole state) or 'probe' (only the
+    probe's position and velocity, :meth:`RotorModel.probe_rows`: the flexible rotor's
+    exponential integrator then skips the modal-to-physical transform of the rest; what the
+    engine and the headless analysis need)."""
 
     def __init__(self, values: dict, base_model, rotor, log, station: str | None = None,
-                 scenario=None):
+                 scenario=None, outputs: str = 'state'):
         v = self.values = dict(values)
         self.rotor = rotor
         self.log = log
         self.fs = float(v['sample_rate_hz'])
         self.station = rotor.station(station)
+        if outputs not in ('state', 'probe'):
+            raise ValueError(f"outputs={outputs!r}: allowed 'state', 'probe'")
+        self.columns = None if outputs == 'state' else tuple(rotor.probe_rows(self.station))
         self._changes = queue.Queue()
         self.lock = threading.Lock()            # guards what snapshot() reads
         self.worker = StiffnessWorker(rotor, base_model, 1.0 / self.fs)
@@ -323,7 +344,8 @@ class Integrator:
         return force
 
     def _integrate(self, n: int, steady: bool) -> RawBlock:
-        states = np.empty((n, self.rotor.n_state))
+        states = np.empty((n, self.rotor.n_state if self.columns is None
+                           else len(self.columns)))
         angles = np.empty(n)
         omega0 = self.omega
         rev0 = self.rev
@@ -351,7 +373,7 @@ class Integrator:
         self.rev += turns
         self.next_index += n
         return RawBlock(self.next_index - n, states, angles, rev0, omega0, self.omega, steady,
-                        self.epoch, self.block, diverged=diverged)
+                        self.epoch, self.block, columns=self.columns, diverged=diverged)
 
     def _segment(self, out, angles, alpha: float, first: int) -> str | None:
         """Integrate len(out) samples (the first is sample ``first``) from the current state;
@@ -367,7 +389,7 @@ class Integrator:
         # (the kernels take the shaft's angle: the model puts the unbalance phu ahead of it)
         status, steps = rotor.integrate(self.y, dt, n * sub, self.phase, self.omega,
                                         alpha, self.system, out, sub, self.history,
-                                        force=force)
+                                        force=force, rows=self.columns)
         if status == 0:
             return None
         good = rotor.good_rows(steps, sub)
@@ -385,12 +407,13 @@ class Integrator:
             status, _ = rotor.integrate(self.y, dt, rest.shape[0] * sub, ph,
                                         self.omega + alpha * t0, alpha, self.system, rest, sub,
                                         self.history,
-                                        force=None if force is None else force[good:])
+                                        force=None if force is None else force[good:],
+                                        rows=self.columns)
             if status != 0:
                 self.y[:] = self.rest
-                rest[:] = self.y
+                rest[:] = self.y if self.columns is None else self.y[list(self.columns)]
         return str(err)
 
 
-__all__ = ['Integrator', 'RawBlock', 'RAMP_STEP', 'RAMPED', 'RETUNE_RPM', 'CHUNK_BLOCKS',
-           'os_thread_name']
+__all__ = ['Integrator', 'RawBlock', 'probe_xy', 'probe_velocity', 'RAMP_STEP', 'RAMPED',
+           'RETUNE_RPM', 'CHUNK_BLOCKS', 'os_thread_name']

@@ -17,6 +17,7 @@ import numpy as np
 from ..core import analysis
 from ..core.vibrometer import Decimator, Vibrometer
 from . import settings as S
+from .integrator import probe_velocity, probe_xy
 
 DIAG_WINDOW_S = 1.0            # /diagnostics amplitudes over the last second of samples
 POINCARE_KEEP = 64             # once-per-revolution points kept for the motion class
@@ -109,7 +110,7 @@ class Measurement:
         n = blk.states.shape[0]
         # (2, N) contiguous: the probe's columns of the states are a strided view, on which
         # min / max and the vibrometer's filters run ~10x slower
-        true_xy = np.ascontiguousarray(self.rotor.probe(blk.states, self.station).T)
+        true_xy = np.ascontiguousarray(probe_xy(blk, self.rotor, self.station).T)
         blk.meas = self.vib.process(true_xy[0] - self.reference[0],
                                     true_xy[1] - self.reference[1], blk.angles)
         blk.dec_k, blk.dec = self.decim.process(blk.meas)
@@ -231,8 +232,8 @@ class Measurement:
         rows = np.array([_lerp(prev[0], prev[1], ang[0], st[0], a) if i == 0 else
                          _lerp(ang[i - 1], st[i - 1], ang[i], st[i], a)
                          for i, a in zip(idx.tolist(), targets.tolist())])
-        pos = self.rotor.probe(rows, self.station)
-        vel = self.rotor.probe_velocity(rows, self.station)
+        pos = rows[:, :2] if blk.columns is not None else self.rotor.probe(rows, self.station)
+        vel = probe_velocity(blk, rows, self.rotor, self.station)
         w = blk.omega1
         pts = np.column_stack([pos, vel / w])
         with self.lock:

@@ -48,6 +48,13 @@ class SampleClock:
         v = int(n) * self._ns
         return (2 * v.numerator + v.denominator) // (2 * v.denominator)
 
+    def ns_array(self, n: np.ndarray) -> np.ndarray:
+        """:meth:`ns` of many sample indices (int64)."""
+        n = np.asarray(n, dtype=np.int64)
+        if self._step is not None:
+            return n * np.int64(self._step)
+        return np.array([self.ns(k) for k in n.tolist()], dtype=np.int64)
+
 
 class CloudPacker:
     """Exact CDR of a displacement block: a template per block size, stamp and samples
@@ -105,6 +112,46 @@ class PolygonPacker:
         return bytes(self._bytes)
 
 
+class JointStatePacker:
+    """Exact CDR of :func:`joint_state` for fixed names and frame: a template, stamp, positions
+    and velocities written in place (``spindle/state``, 100 a second, ~15x cheaper than the
+    generic encoder)."""
+
+    def __init__(self, frame_id: str, names):
+        self.frame_id = frame_id
+        self.names = tuple(names)
+        n = len(self.names)
+        # distinct values, to find where the encoder puts the two arrays
+        pos = 1.0 + np.arange(n) / 7.0
+        vel = -2.0 - np.arange(n) / 11.0
+        self._bytes = bytearray(joint_state(0, frame_id, self.names, pos, vel))
+        raw = bytes(self._bytes)
+        self._pos = raw.find(pos.astype('<f8').tobytes())
+        self._vel = raw.find(vel.astype('<f8').tobytes())
+        if self._pos < 0 or self._vel < 0:
+            raise RuntimeError('JointState template: position / velocity not found')
+        self._n = n
+
+    def pack(self, stamp_ns: int, position, velocity) -> bytes:
+        p = np.asarray(position, dtype='<f8')
+        v = np.asarray(velocity, dtype='<f8')
+        if p.shape != (self._n,) or v.shape != (self._n,):
+            raise ValueError(f'position and velocity must have {self._n} values')
+        buf = self._bytes
+        _STAMP.pack_into(buf, 4, *divmod(int(stamp_ns), 10 ** 9))
+        buf[self._pos:self._pos + 8 * self._n] = p.tobytes()
+        buf[self._vel:self._vel + 8 * self._n] = v.tobytes()
+        return bytes(buf)
+
+
+_CLOCK = struct.Struct('<4siI')
+
+
+def clock_fast(ns: int) -> bytes:
+    """:func:`clock` by one ``struct.pack`` (rosgraph_msgs/Clock: the header and the stamp)."""
+    return _CLOCK.pack(cdr.CDR_HEADER, *divmod(int(ns), 10 ** 9))
+
+
 def joint_state(stamp_ns: int, frame_id: str, names, position, velocity) -> bytes:
     """``sensor_msgs/JointState`` (no effort)."""
     return cdr.encode('sensor_msgs/msg/JointState', cdr.JointState(
@@ -149,6 +196,7 @@ def diagnostics(stamp_ns: int, name: str, hardware_id: str, level: int, message:
         header=cdr.Header(cdr.Time.from_ns(int(stamp_ns)), ''), status=[status]))
 
 
-__all__ = ['SampleClock', 'CloudPacker', 'PolygonPacker', 'joint_state', 'clock', 'spectrum',
+__all__ = ['SampleClock', 'CloudPacker', 'PolygonPacker', 'JointStatePacker', 'joint_state',
+           'clock', 'clock_fast', 'spectrum',
            'diagnostics', 'fmt',
            'SPECTRUM_LABEL', 'OK', 'WARN', 'ERROR', 'STALE']

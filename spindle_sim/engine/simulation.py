@@ -71,14 +71,18 @@ class Simulation:
                                  values.get('integrator', 'auto'))
         self.fs = float(values['sample_rate_hz'])
         self.clock = M.SampleClock(self.fs)
+        # the chunks hold the probe's rows only (all that is measured and published)
         self.integ = Integrator(values, model, self.rotor, log,
-                                station or values.get('probe_station') or None, scenario)
+                                station or values.get('probe_station') or None, scenario,
+                                outputs='probe')
         self.reference = self.integ.reference
         chunk = CHUNK_BLOCKS * int(self.fs / 10.0)      # blocks are at most fs / 10 samples
         self.meas = Measurement(values, self.rotor, self.integ.station, self.reference, chunk)
         frame = values['frame_id']
         self.cloud = M.CloudPacker(frame, self.fs)
-        self.v3 = Vector3StampedPacker(frame).pack
+        self.v3packer = Vector3StampedPacker(frame)
+        self.v3 = self.v3packer.pack
+        self._joints = M.JointStatePacker('', STATE_JOINTS)
         self._polygon = {k: M.PolygonPacker(frame) for k in ('spectrum_x', 'spectrum_y')}
         self.reporter = DiagnosticsReporter()
         self._stop = threading.Event()
@@ -280,14 +284,18 @@ class Simulation:
         size = blk.block
         meas = blk.meas
         write, ns = self.sink.write, self.clock.ns
-        # both sampled streams, in the order their samples are complete
+        # both sampled streams, in the order their samples are complete, packed at once:
+        # (ready index, topic key, CDR bytes, log ns) per sample
         ready = np.concatenate([blk.ready, blk.wide_ready])
         order = np.argsort(ready, kind='stable')
-        ready = ready[order].tolist()
-        idx = np.concatenate([blk.dec_k, blk.wide_k])[order].tolist()
-        xs = np.concatenate([blk.dec[0], blk.wide[0]])[order].tolist()
-        ys = np.concatenate([blk.dec[1], blk.wide[1]])[order].tolist()
-        keys = [('decimated', 'wideband')[i >= blk.dec_k.size] for i in order.tolist()]
+        ready = ready[order]
+        idx = np.concatenate([blk.dec_k, blk.wide_k])[order]
+        data = self.v3packer.pack_many(self.clock.ns_array(idx),
+                                       np.concatenate([blk.dec[0], blk.wide[0]])[order],
+                                       np.concatenate([blk.dec[1], blk.wide[1]])[order])
+        keys = [('decimated', 'wideband')[w] for w in (order >= blk.dec_k.size).tolist()]
+        log = self.clock.ns_array(ready).tolist()
+        ready = ready.tolist()
         total = len(ready)
         d = 0
         if paced and total:
@@ -303,7 +311,7 @@ class Simulation:
                 while len(self._dec_queue) > most:
                     self._dec_queue.popleft()
                     self.stats['decimated_dropped'] += 1
-                self._dec_queue.extend(zip(ready, idx, xs, ys, keys))
+                self._dec_queue.extend(zip(ready, keys, data, log))
                 self._dec_cv.notify()
             d = total
         for j0 in range(0, n, size):
@@ -313,8 +321,7 @@ class Simulation:
                 # unpaced: the decimated samples completed within this block, each logged at
                 # the time its last input sample exists (the log times stay in order)
                 while d < total and ready[d] <= last:
-                    t = ns(idx[d])
-                    write(keys[d], self.v3(t, xs[d], ys[d]), ns(ready[d]))
+                    write(keys[d], data[d], log[d])
                     d += 1
                 lateness = self._pace(last, first, count=True) if paced else 0.0
                 if lateness is None:
@@ -323,7 +330,7 @@ class Simulation:
                     self._write_events(blk.events)
                 stamp, t_last = ns(first), ns(last)
                 write('displacement', self.cloud.pack(stamp, meas[:, j0:j0 + size]), t_last)
-                write('clock', M.clock(t_last), t_last)
+                write('clock', M.clock_fast(t_last), t_last)
                 write('state', self._state(blk, last - blk.first, t_last), t_last)
                 if last >= self._next_spectrum and last >= self.meas.values['spectrum_size']:
                     spec = self.meas.spectrum(last)
@@ -364,7 +371,7 @@ class Simulation:
         pos = [float(blk.angles[j]) % (2 * math.pi), 0.0, applied['clearance_um'] * 1e-6,
                applied['interference_um'] * 1e-6, float(self.integ.model.unbalance)]
         vel = [omega, self.integ.omega_target, 0.0, 0.0, 0.0]
-        return M.joint_state(t_ns, '', STATE_JOINTS, pos, vel)
+        return self._joints.pack(t_ns, pos, vel)
 
     def _harmonics(self, blk, last: int, t_ns: int) -> None:
         """1X / 2X amplitudes and phases (vibrometer/harmonics/...), while not ramping."""
@@ -395,7 +402,8 @@ class Simulation:
         1 kHz stream, 12 of the 4 kHz one), never in a burst: a default-QoS subscriber (keep
         last 10) keeps every sample. (One wake-up per millisecond, not per sample: under load
         every wake-up waits for the CPU and the GIL, which per sample would never catch up.)"""
-        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
+        os_thread_name('spindle.decim')
+        q, cv, write = self._dec_queue, self._dec_cv, self.sink.write
         while not self._stop.is_set():
             with cv:
                 if not q:
@@ -422,22 +430,22 @@ class Simulation:
             with cv:
                 group, per = [], {}
                 while q and q[0][0] <= limit:
-                    key = q[0][4]
+                    key = q[0][1]
                     if rtf > 0 and per.get(key, 0) >= cap[key]:
                         break
                     per[key] = per.get(key, 0) + 1
                     group.append(q.popleft())
                 cv.notify()
             try:
-                for ready, k, x, y, key in group:
-                    t = ns(k)
-                    self.sink.write(key, self.v3(t, x, y), ns(ready))
+                for _, key, data, log_ns in group:
+                    write(key, data, log_ns)
             except Exception as exc:
                 if self._sink_failed(exc):
                     return
                 raise
-            with self._lock:
-                self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
+            if 'decimated' in per:
+                with self._lock:
+                    self.stats['decimated'] += per['decimated']
             if rtf > 0:
                 time.sleep(DEC_PAUSE_S)
         self._drain_decimated()
@@ -446,7 +454,7 @@ class Simulation:
         """At the stop: what is queued of the samples already published goes out (a recording
         then holds the decimated stream up to its last published sample, however far the
         decimated thread was behind)."""
-        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
+        q, cv = self._dec_queue, self._dec_cv
         self._published_all.wait(DRAIN_WAIT_S)
         with self._lock:
             last = self.stats['published_index']
@@ -455,14 +463,14 @@ class Simulation:
             while q and q[0][0] <= last:
                 group.append(q.popleft())
         try:
-            for ready, k, x, y, key in group:
-                self.sink.write(key, self.v3(ns(k), x, y), ns(ready))
+            for _, key, data, log_ns in group:
+                self.sink.write(key, data, log_ns)
         except Exception as exc:
             if self._sink_failed(exc):
                 return
             raise
         with self._lock:
-            self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
+            self.stats['decimated'] += sum(1 for g in group if g[1] == 'decimated')
 
     def _write_events(self, events) -> None:
         """Each scenario action that took effect at this chunk's start, stamped with its

@@ -262,3 +262,27 @@ class Vector3StampedPacker:
     def pack(self, stamp_ns: int, x: float, y: float, z: float = 0.0) -> bytes:
         sec, nsec = divmod(int(stamp_ns), 10 ** 9)
         return self._pack(CDR_HEADER, sec, nsec, len(self._name), self._name, x, y, z)
+
+    def pack_many(self, stamps_ns: np.ndarray, x: np.ndarray, y: np.ndarray) -> list:
+        """:meth:`pack` of many messages at once (z = 0): the same bytes, each a ``bytes``, from
+        one numpy record array (the 1 kHz and 4 kHz streams: ~10x cheaper per message)."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        n = stamps.shape[0]
+        name = self._name
+        pad = -(12 + len(name)) % 8
+        rec = np.dtype([('head', 'V4'), ('sec', '<i4'), ('nsec', '<u4'), ('len', '<u4'),
+                        ('name', f'V{len(name)}'), ('pad', f'V{pad}' if pad else 'V0'),
+                        ('xyz', '<f8', (3,))], align=False)
+        if n and (int(stamps.min()) < 0 or int(stamps.max()) >= (_INT32_MAX + 1) * 10 ** 9):
+            raise ValueError('stamps_ns must be in 0 to 2**31 s for pack_many')
+        a = np.zeros(n, dtype=rec)
+        a['head'] = np.void(CDR_HEADER)
+        a['sec'] = stamps // 10 ** 9
+        a['nsec'] = stamps % 10 ** 9
+        a['len'] = len(name)
+        a['name'] = np.void(name)
+        a['xyz'][:, 0] = x
+        a['xyz'][:, 1] = y
+        raw = a.tobytes()
+        size = rec.itemsize
+        return [raw[i:i + size] for i in range(0, n * size, size)]

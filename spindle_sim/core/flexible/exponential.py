@@ -184,6 +184,24 @@ class ModalForm:
             self._coef[dt] = c
         return c
 
+    def output_args(self, dt: float, rows=None) -> tuple:
+        """:meth:`kernel_args` and what the block kernels write out per sample: the columns
+        ``rows`` of the state (None: all of it) as (their columns of Y^T (2m, k), their indices
+        (k,)). Each is the same sum, in the same order, as the full state's (bit for bit)."""
+        key = ('out', dt, None if rows is None else tuple(int(i) for i in rows))
+        c = self._coef.get(key)
+        if c is None:
+            base = self.kernel_args(dt)
+            YT = base[MF_YT]
+            sel = np.arange(YT.shape[1], dtype=np.int64) if rows is None else \
+                np.array(key[2], dtype=np.int64)
+            if sel.size and not (sel.min() >= 0 and sel.max() < YT.shape[1]):
+                raise ValueError(f'rows={key[2]!r}: state coordinates are 0 to '
+                                 f'{YT.shape[1] - 1}')
+            c = base + (YT if rows is None else np.ascontiguousarray(YT[:, sel]), sel)
+            self._coef[key] = c
+        return c
+
     def force_args(self, dt: float, k: int) -> tuple:
         """(e1, C) of the external force over a step ``dt`` made of ``k`` output steps, each
         with its own held force row f_j: its contribution to q is a_(k-1), a_j = e1 a_(j-1) +
@@ -328,6 +346,9 @@ class History:
 # The modal tuple ``mf`` of :meth:`ModalForm.kernel_args` (m modes, complex vectors as real rows
 # [real parts | imaginary parts] of length 2m):
 MF_E, MF_B, MF_CG, MF_P, MF_PG, MF_Y, MF_W, MF_KC, MF_SPEED, MF_LAM, MF_PGRAV, MF_YT = range(12)
+# ... and for the block kernels (:meth:`ModalForm.output_args`) the coordinates written out per
+# sample: their columns of MF_YT (2m, k) and their indices in the state (k,)
+MF_YO, MF_ROWS = 12, 13
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
@@ -351,6 +372,13 @@ def _state(q, YT, y):
         qk = q[k]
         for j in range(m2):
             y[j] += YT[k, j] * qk
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _take(y, rows, o):
+    """o[i] = y[rows[i]]: the coordinates written out of a physical state."""
+    for i in range(rows.shape[0]):
+        o[i] = y[rows[i]]
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
@@ -495,6 +523,8 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     YT = mf[MF_YT]
+    YO = mf[MF_YO]                      # the columns of YT written out, and their rows
+    sel = mf[MF_ROWS]
     m2 = y.shape[0]
     n = m2 // 2
     r = n - 4
@@ -529,7 +559,7 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                 count += 1
                 if count == stride:
                     _dense(q, Ed, Bd, cgd, N, head, j, qd)
-                    _state(qd, YT, out[k_out])
+                    _state(qd, YO, out[k_out])
                     k_out += 1
                     count = 0
         elif kd > 1 and stride > 0:
@@ -539,7 +569,7 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                            AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
                 count += 1
                 if count == stride:
-                    out[k_out, :] = y
+                    _take(y, sel, out[k_out])
                     k_out += 1
                     count = 0
         if booting:
@@ -575,7 +605,7 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
         done = (i + 1) * kd
         checking = done % kr.CHECK == 0 or done + kd > nsteps
         emit = stride > 0 and count == stride
-        if (checking or emit) and meta[0] >= 4:
+        if checking and meta[0] >= 4:
             _state(q, YT, y)
         if checking:
             st = kr._status(y, p, n)
@@ -586,7 +616,10 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                 return st, done
             good[:] = y
         if emit:
-            out[k_out, :] = y
+            if checking or meta[0] < 4:
+                _take(y, sel, out[k_out])
+            else:                           # only the coordinates written out
+                _state(q, YO, out[k_out])
             k_out += 1
             count = 0
     meta[1] = head
@@ -648,6 +681,8 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     YT = mf[MF_YT]
+    YO = mf[MF_YO]                      # the columns of YT written out, and their rows
+    sel = mf[MF_ROWS]
     m2 = y.shape[0]
     n = m2 // 2
     r = n - 4
@@ -689,7 +724,7 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
                 if j < kd - 1 and stride > 0:
                     count += 1
                     if count == stride:
-                        out[k_out, :] = y
+                        _take(y, sel, out[k_out])
                         k_out += 1
                         count = 0
             _project(y, W, q)
@@ -703,7 +738,7 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
                         _dense(q, Ed, Bdn, cgd, N, head, j, qd)
                         for k in range(mq):
                             qd[k] += fa[j, k]
-                        _state(qd, YT, out[k_out])
+                        _state(qd, YO, out[k_out])
                         k_out += 1
                         count = 0
             _adams(q, E, B, cg, N, head)
@@ -732,7 +767,7 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
         done = (i + 1) * kd
         checking = done % kr.CHECK == 0 or done + kd > nsteps
         emit = stride > 0 and count == stride
-        if (checking or emit) and meta[0] >= 4:
+        if checking and meta[0] >= 4:
             _state(q, YT, y)
         if checking:
             st = kr._status(y, p, n)
@@ -743,7 +778,10 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
                 return st, done
             good[:] = y
         if emit:
-            out[k_out, :] = y
+            if checking or meta[0] < 4:
+                _take(y, sel, out[k_out])
+            else:                           # only the coordinates written out
+                _state(q, YO, out[k_out])
             k_out += 1
             count = 0
     meta[1] = head
@@ -928,15 +966,17 @@ def dense_factor(system, modal: ModalForm, rest, dt: float) -> tuple[int, str]:
 
 
 def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out, stride,
-              history: History | None = None, dense: int = 1, force=None, hold: int = 1):
+              history: History | None = None, dense: int = 1, force=None, hold: int = 1,
+              rows=None):
     """:func:`exp_block` on ``system`` with ``modal`` and ``history`` (a fresh start when None
     or not valid for this call); with ``dense`` k > 1 each step is k steps ``dt`` long, the
     states in between its dense output (``nsteps`` a multiple of k). ``force`` (rows, 4): the
     external bearing force pair, row r held over steps [r * hold, (r + 1) * hold) of ``dt``
     (:func:`exp_block_forced`); None: :func:`exp_block`, bit for bit as without the input.
-    (status, steps done)."""
+    ``rows``: the state's coordinates written to ``out`` (N, len(rows)), the rest of the state
+    made only where it is checked and at the end (None: all of it). (status, steps done)."""
     h = dt * dense
-    mf = modal.kernel_args(h)
+    mf = modal.output_args(h, rows)
     hist = History() if history is None else history
     hist.arrays_for(system, modal.lam.size, h, y, phase0, omega)
     if force is None:

@@ -611,7 +611,7 @@ class FlexibleRotor(RotorModel):
                                                      '(prepare with dt decides)'))
 
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
-                  history=None, force=None):
+                  history=None, force=None, rows=None):
         if force is not None and not force.shape[0]:
             force = None
         if self.runs_exponential(system, dt):
@@ -625,7 +625,10 @@ class FlexibleRotor(RotorModel):
                 k = 1
             return expo.integrate(y, dt, nsteps, phase0, omega, alpha, system,
                                   self.modal(system), out, stride, history, k, force,
-                                  max(1, stride))
+                                  max(1, stride), rows)
+        if rows is not None:                    # RK4 makes every state: the rows taken
+            return self._rows_of(self.integrate, rows, out, y, dt, nsteps, phase0, omega,
+                                 alpha, system, stride, history, force)
         if force is not None:
             return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
                                        out, stride, force, max(1, stride), system.Bd)
