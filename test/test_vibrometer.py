@@ -180,6 +180,36 @@ def test_decimator_blocks_concatenate_exactly(factor):
     assert np.all(k1 % factor == 0) and np.all(np.diff(k1) == factor)
 
 
+def _numpy_stage(xb, taps, s0, factor, count):
+    """A FIR stage's outputs the numpy way (the definition the compiled stage keeps): each
+    window times the taps, summed by np.sum along the row (numpy's pairwise sum)."""
+    out = np.empty((xb.shape[0], count))
+    item = xb.itemsize
+    for ch in range(xb.shape[0]):
+        win = np.ndarray((count, taps.size), dtype=xb.dtype, buffer=xb,
+                         offset=(ch * xb.shape[1] + s0) * item, strides=(factor * item, item))
+        np.sum(win * taps, axis=1, out=out[ch])
+    return out
+
+
+@pytest.mark.parametrize('taps', [1, 5, 8, 9, 55, 127, 128, 129, 251, 257, 1001])
+def test_the_compiled_fir_stage_sums_as_numpy_bit_for_bit(taps):
+    """fir_decimate against the numpy windows: the same products and numpy's pairwise sum
+    (below 8 terms, 8 running sums up to 128, halves above), for tap counts on each side of
+    the cuts, values over 12 decades."""
+    from spindle_sim.core.vibrometer_chain import fir_decimate
+    rng = np.random.default_rng(taps)
+    for factor in (1, 5, 10):
+        count = 40
+        xb = rng.standard_normal((2, taps + factor * count + 3)) * 10.0 ** rng.integers(
+            -6, 6, size=(2, taps + factor * count + 3))
+        h = rng.standard_normal(taps)
+        out = np.empty((2, count))
+        fir_decimate(xb, h, 2, factor, count, out)
+        ref = _numpy_stage(xb, h, 2, factor, count)
+        assert np.array_equal(out, ref)
+
+
 def test_decimator_is_centred_flat_and_anti_aliased():
     d = Decimator(100, FS, first_index=1)
     n = np.arange(1, 200001)

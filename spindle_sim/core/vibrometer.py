@@ -242,10 +242,11 @@ class Vibrometer:
         """Load (or compile, after an install: seconds) the fused chain now, on a dummy sample
         with the argument types of :meth:`process`, rather than at a run's second block (the
         engine calls it before its first block)."""
-        from .vibrometer_chain import chain
+        from .vibrometer_chain import chain, fir_decimate
         one = np.zeros(1)
         chain(one, one, one, _NO_TABLE, 1.0, _NO_NOISE, _NO_TAPS, _NO_TAPS, _NO_ZI, 0.0,
               math.inf, np.empty((2, 1)))
+        fir_decimate(np.zeros((2, 1)), one, 0, 1, 1, np.empty((2, 1)))      # (the decimator)
 
     def process_steps(self, x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> np.ndarray:
         """:meth:`process` step by step with numpy / scipy (the definition of the chain)."""
@@ -311,16 +312,12 @@ class _FirStage:
         out = np.empty((self.channels, count))
         if count:
             xb = np.ascontiguousarray(xb)
-            item = xb.itemsize
-            for ch in range(self.channels):
-                # windows xb[ch, s0 + j M : s0 + j M + L], j < count, as a strided view
-                win = np.ndarray((count, L), dtype=xb.dtype, buffer=xb,
-                                 offset=(ch * xb.shape[1] + s0) * item,
-                                 strides=(self.factor * item, item))
-                # elementwise product and numpy's per-row pairwise sum: each output depends on
-                # its own window only (a BLAS dot may regroup sums with the batch size), so
-                # blocks give bit-identical outputs to one long call
-                np.sum(win * self.taps, axis=1, out=out[ch])
+            # windows xb[ch, s0 + j M : s0 + j M + L], j < count, each dotted with the taps:
+            # the products summed as numpy's per-row pairwise sum of ``win * taps`` (compiled,
+            # bit for bit): each output depends on its own window only (a BLAS dot may regroup
+            # sums with the batch size), so blocks give bit-identical outputs to one long call
+            from .vibrometer_chain import fir_decimate
+            fir_decimate(xb, self.taps, s0, self.factor, count, out)
         self._hist = xb[:, xb.shape[1] - (L - 1):]
         self._next_in += n
         self._next_out = first + count * self.factor
