@@ -404,38 +404,47 @@ class Simulation:
         every wake-up waits for the CPU and the GIL, which per sample would never catch up.)"""
         os_thread_name('spindle.decim')
         q, cv, write = self._dec_queue, self._dec_cv, self.sink.write
+        fs, caps = self.fs, (None, 0, 0)
         while not self._stop.is_set():
-            with cv:
-                if not q:
-                    cv.wait(0.1)
-                    continue
-                head = q[0][0]
             rtf, anchor = self._rtf, self._anchor
             if rtf > 0:
                 if anchor is None:              # the publish thread has not paced yet
                     time.sleep(0.001)
                     continue
-                wait = anchor[0] + (head / self.fs - anchor[1]) / rtf - time.monotonic()
-                if wait > 0:
-                    time.sleep(min(wait, WAIT_SLICE_S))
-                    continue
-                # what is due now (at most cap[key] per topic, below)
-                limit = (anchor[1] + (time.monotonic() - anchor[0]) * rtf) * self.fs
+                # what is due now: at most cap_dec / cap_wide of each topic (below)
+                limit = (anchor[1] + (time.monotonic() - anchor[0]) * rtf) * fs
+                vals = self.meas.values
+                key = (rtf, vals['decimated_rate_hz'], vals['wideband_rate_hz'])
+                if caps[0] != key:
+                    caps = (key,) + tuple(max(2, math.ceil(DEC_CATCHUP * r * max(rtf, 1.0) *
+                                                           DEC_PAUSE_S)) for r in key[1:])
+                _, cap_dec, cap_wide = caps
             else:
                 limit = math.inf
-            vals = self.meas.values
-            cap = {key: max(2, math.ceil(DEC_CATCHUP * vals[name] * max(rtf, 1.0) * DEC_PAUSE_S))
-                   for key, name in (('decimated', 'decimated_rate_hz'),
-                                     ('wideband', 'wideband_rate_hz'))}
+                cap_dec = cap_wide = math.inf
+            n_dec = n_wide = 0
             with cv:
-                group, per = [], {}
+                if not q:
+                    cv.wait(0.1)
+                    continue
+                head = q[0][0]
+                group = []
                 while q and q[0][0] <= limit:
-                    key = q[0][1]
-                    if rtf > 0 and per.get(key, 0) >= cap[key]:
-                        break
-                    per[key] = per.get(key, 0) + 1
+                    if q[0][1] == 'decimated':
+                        if n_dec >= cap_dec:
+                            break
+                        n_dec += 1
+                    else:
+                        if n_wide >= cap_wide:
+                            break
+                        n_wide += 1
                     group.append(q.popleft())
-                cv.notify()
+                if group:
+                    cv.notify()
+            if not group:                       # the next is not due yet: sleep until it is
+                wait = anchor[0] + (head / fs - anchor[1]) / rtf - time.monotonic()
+                time.sleep(min(max(wait, 0.0), WAIT_SLICE_S))
+                continue
             try:
                 for _, key, data, log_ns in group:
                     write(key, data, log_ns)
@@ -443,9 +452,9 @@ class Simulation:
                 if self._sink_failed(exc):
                     return
                 raise
-            if 'decimated' in per:
+            if n_dec:
                 with self._lock:
-                    self.stats['decimated'] += per['decimated']
+                    self.stats['decimated'] += n_dec
             if rtf > 0:
                 time.sleep(DEC_PAUSE_S)
         self._drain_decimated()
