@@ -242,11 +242,11 @@ class Vibrometer:
         """Load (or compile, after an install: seconds) the fused chain now, on a dummy sample
         with the argument types of :meth:`process`, rather than at a run's second block (the
         engine calls it before its first block)."""
-        from .vibrometer_chain import chain, fir_decimate
+        from .vibrometer_chain import chain
         one = np.zeros(1)
         chain(one, one, one, _NO_TABLE, 1.0, _NO_NOISE, _NO_TAPS, _NO_TAPS, _NO_ZI, 0.0,
               math.inf, np.empty((2, 1)))
-        fir_decimate(np.zeros((2, 1)), one, 0, 1, 1, np.empty((2, 1)))      # (the decimator)
+        _fir_compile()
 
     def process_steps(self, x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> np.ndarray:
         """:meth:`process` step by step with numpy / scipy (the definition of the chain)."""
@@ -284,6 +284,12 @@ _NO_NOISE = np.zeros((0, 2))
 _NO_TAPS = np.zeros(0)
 _NO_TABLE = np.zeros((0, 2))
 _NO_ZI = np.zeros((2, 0))
+
+
+def _fir_compile() -> None:
+    """Load (or compile) the decimator's compiled stage (:meth:`Vibrometer.compile` calls it)."""
+    from .vibrometer_chain import fir_decimate
+    fir_decimate(np.zeros((2, 1)), np.zeros(1), 0, 1, 1, np.empty((2, 1)))
 
 
 class _FirStage:

@@ -1,4 +1,5 @@
-"""The vibrometer chain of :mod:`.vibrometer` fused in one compiled pass (numba, cached).
+"""The vibrometer chain of :mod:`.vibrometer` fused in one compiled pass (numba, cached), and
+the decimator's FIR stage (:func:`fir_decimate`: numpy's sums, bit for bit).
 
 Kept apart so that importing the vibrometer's settings (the node's parameters, every command
 line) does not import numba.
