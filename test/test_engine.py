@@ -341,3 +341,28 @@ def test_corners_of_the_parameter_box_integrate_or_are_refused_by_name(
     sim.run(30000)
     assert sim.integ.divergences == 0, log.errors[:1]
     assert np.all(np.isfinite(sim.snapshot()['p2p']))
+
+
+@pytest.mark.parametrize('rotor_name', ['flexible', 'lumped'])
+def test_the_engines_probe_chunks_are_the_states_columns(model, rotor_name):
+    """Integrator(outputs='probe') (what the node and the recorder run) keeps the probe's
+    position and velocity of each sample, bit for bit those of outputs='state', through a speed
+    ramp and a fit change; the end states agree too."""
+    values = dict(S.defaults(), rotor_model=rotor_name, spindle_acceleration_rpm_s=20000.0)
+    rot = rotor_model(rotor_name, model)
+    a = Integrator(values, model, rot, Log(), outputs='state')
+    b = Integrator(values, model, rot, Log(), outputs='probe')
+    assert b.columns == rot.probe_rows(a.station)
+    for i in range(12):
+        if i == 2:
+            a.apply({'speed_rpm': 7000.0})
+            b.apply({'speed_rpm': 7000.0})
+        if i == 8:
+            a.apply({'interference_um': 14.0})
+            b.apply({'interference_um': 14.0})
+        ba, bb = a.chunk(1, sync=True), b.chunk(1, sync=True)
+        assert bb.states.shape == (ba.states.shape[0], 4) and bb.columns == b.columns
+        assert np.array_equal(ba.states[:, list(b.columns)], bb.states)
+        assert np.array_equal(a.y, b.y)
+    with pytest.raises(ValueError, match="outputs='rows'"):
+        Integrator(values, model, rot, Log(), outputs='rows')

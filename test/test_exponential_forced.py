@@ -249,3 +249,58 @@ def test_a_defect_scenario_in_the_engine_both_integrators(model, tmp_path):
     assert scale > 1e-2 * np.ptp(ref, axis=0).max()
     e_d = np.sqrt(np.mean((d_exp - d_ref) ** 2)) / scale
     assert e_d <= 3e-3
+
+
+@pytest.mark.parametrize('k', [1, 2])
+@pytest.mark.parametrize('forced', [False, True])
+def test_the_probe_rows_are_the_whole_states_columns_bit_for_bit(model, rotor, k, forced):
+    """integrate(..., rows=) writes only the probe's (x, y, vx, vy) per sample: the same values
+    as those columns of the whole state, bit for bit, and the same end state and history, block
+    after block (start-up, Adams steps, the dense output at k 2, a defect-like force pulse);
+    also through a speed ramp (the gyroscopic change in N: the velocity rows every step)."""
+    system, rest = _system(rotor, model, 3000, 4, 10)
+    rows = rotor.probe_rows()
+    n = 2000
+    force = np.zeros((n, 4))
+    force[300:320, 0] = 50.0                    # a pulse on the front bearing
+    for alpha in (0.0, 2000.0 * RPM):
+        kk = 1 if alpha else k
+        runs = []
+        for sel in (None, rows):
+            y = rest.copy()
+            out = np.empty((n, rotor.n_state if sel is None else len(sel)))
+            hist = ex.History()
+            for b in range(4):
+                t0 = b * (n // 4) * DT
+                st, _ = ex.integrate(y, DT, n // 4, system.speed * t0 + 0.5 * alpha * t0 ** 2,
+                                     system.speed + alpha * t0, alpha, system, system.modal,
+                                     out[b * n // 4:(b + 1) * n // 4], 1, hist, kk,
+                                     force[b * n // 4:(b + 1) * n // 4] if forced else None, 1,
+                                     rows=sel)
+                assert st == 0
+            runs.append((out, y.copy(), hist.N.copy(), hist.q.copy()))
+        (full, y0, N0, q0), (part, y1, N1, q1) = runs
+        assert part.shape == (n, 4)
+        assert np.array_equal(full[:, list(rows)], part)
+        assert np.array_equal(y0, y1) and np.array_equal(N0, N1) and np.array_equal(q0, q1)
+
+
+@pytest.mark.parametrize('name,integrator', [('flexible', 'rk4'), ('lumped', 'rk4')])
+def test_rows_of_the_models_that_make_every_state(model, name, integrator):
+    """RK4 (flexible) and the lumped rotor make the whole state per step: ``rows`` takes those
+    columns of it."""
+    rot = rotor_model(name, model, integrator)
+    op = OperatingPoint(speed=5000 * RPM, clearance=4 * UM, interference=10 * UM)
+    system = rot.build(model, op)
+    rest = rot.equilibrium(system)
+    rows = rot.probe_rows()
+    outs = []
+    for sel in (None, rows):
+        y = rest.copy()
+        out = np.empty((500, rot.n_state if sel is None else 4))
+        st, _ = rot.integrate(y, DT, 500, 0.0, system.speed, 0.0, system, out, 1, rows=sel)
+        assert st == 0
+        outs.append(out)
+    assert np.array_equal(outs[0][:, list(rows)], outs[1])
+    assert np.array_equal(rot.probe(outs[0]), outs[1][:, :2])
+    assert np.array_equal(rot.probe_velocity(outs[0]), outs[1][:, 2:])

@@ -258,3 +258,35 @@ def test_rclpy_cross_check(type_name, value):
     assert ros_plain(ros_msg) == mine_as_ros_plain(value)
     theirs = serialization.serialize_message(ros_msg)
     assert plain(cdr.decode(type_name, theirs)) == plain(value)
+
+
+def test_the_batch_and_template_packers_give_the_encoders_bytes():
+    """Vector3StampedPacker.pack_many (the decimated / wideband streams of a chunk at once),
+    JointStatePacker (spindle/state) and clock_fast (/clock): the same bytes as one pack per
+    message and as the generic encoder, for frames of every padding and stamps up to 2**31 s."""
+    from spindle_sim.engine import messages as M
+    from spindle_sim.interface import STATE_JOINTS
+    from spindle_sim.io.cdr import Vector3StampedPacker
+    rng = np.random.default_rng(7)
+    for frame in ('', 'v', 'vibrometer', 'abcdefg', 'abcdefgh', 'base_link_9'):
+        p = Vector3StampedPacker(frame)
+        ns = np.concatenate([[0, 999_999_999, 10 ** 9, 2 ** 31 * 10 ** 9 - 1],
+                             rng.integers(0, 10 ** 13, 60)])
+        x, y = rng.standard_normal((2, ns.size)) * 1e-6
+        assert p.pack_many(ns, x, y) == [p.pack(int(a), float(b), float(c))
+                                         for a, b, c in zip(ns, x, y)]
+        assert p.pack_many(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)) == []
+        with pytest.raises(ValueError, match='stamps_ns'):
+            p.pack_many(np.array([-1]), np.zeros(1), np.zeros(1))
+        j = M.JointStatePacker(frame, STATE_JOINTS)
+        for _ in range(20):
+            pos, vel = rng.standard_normal((2, len(STATE_JOINTS))) * 10.0 ** rng.integers(-9, 4)
+            t = int(rng.integers(0, 10 ** 13))
+            assert j.pack(t, pos, vel) == M.joint_state(t, frame, STATE_JOINTS, pos, vel)
+    for t in (0, 1, 10 ** 9 - 1, 10 ** 9, 1234567890123):
+        assert M.clock_fast(t) == M.clock(t)
+    clock = M.SampleClock(100e3)
+    k = np.arange(10 ** 7, 10 ** 7 + 50)
+    assert clock.ns_array(k).tolist() == [clock.ns(i) for i in k.tolist()]
+    clock = M.SampleClock(30e3)                     # not a whole number of ns per sample
+    assert clock.ns_array(k).tolist() == [clock.ns(i) for i in k.tolist()]
