@@ -62,6 +62,11 @@ start-up steps add ``Bd f`` of their output step's row to their constant load, a
 bit for bit as before. (The rotor runs a forced call on the short step: see
 ``FlexibleRotor.integrate``.)
 
+Output. The block kernels write out only the state's coordinates asked for (``rows`` of
+:func:`integrate`; the engine asks for the probe's position and velocity): per sample those rows
+of Re(Y q), the same sums as the whole state's (bit for bit), the whole state where it is checked
+(every ``kernels.CHECK`` steps) and at the end.
+
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
 rate (the tangent contact stiffness at the rest through the ring masses), and the rotor falls
@@ -516,7 +521,10 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
     :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
     and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
-    between are the method's dense output. Returns (status, output steps done)."""
+    between are the method's dense output. ``out`` (N, k) takes the coordinates
+    ``mf[MF_ROWS]`` of every ``stride``-th state (:meth:`ModalForm.output_args`; all of them:
+    the whole state), the whole state ``y`` being made only where it is checked and at the
+    end. Returns (status, output steps done)."""
     Ed, Bd, cgd = dense
     kd = Ed.shape[0] + 1
     qd = np.empty(q.shape[0])
