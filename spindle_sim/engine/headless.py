@@ -1,6 +1,6 @@
 """The engine without ROS: ``spindle-sim simulate`` (analysis) and ``simulate --out`` (MCAP).
 
-Both run :class:`.simulation.Simulation` / :class:`.integrator.Integrator` at
+Both run :class:`.pipeline.Simulation` / :class:`.integrator.Integrator` at
 ``real_time_factor`` 0 on the node's own parameter values (:func:`values_for` fills them from
 the command line and validates them with the node's validator), so a recording made here is
 the node's recording: the same topics, types, QoS, layout and, for the same settings and seed,

@@ -35,7 +35,7 @@ from ..core.params import RPM
 from . import settings as S
 from .worker import BuildRequest, Built, StiffnessWorker
 
-# blocks integrated and measured together at real_time_factor 0 (here, not in simulation.py,
+# blocks integrated and measured together at real_time_factor 0 (here, not in pipeline.py,
 # so that the headless analysis does not import the message encoders)
 CHUNK_BLOCKS = 8
 RETUNE_RPM = 50.0              # during a speed ramp, a new system every this many rpm
