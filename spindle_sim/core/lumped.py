@@ -8,20 +8,12 @@ interface. The probe sees the rotor centre.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from . import dynamics as dyn
 from .clearance import contact_law
 from .rotor import RotorModel, register
-from .stiffness import SIDES, support_stiffness
-
-
-def _supports(model, op, inner) -> tuple:
-    """SupportStiffness of both sides at ``op``; k_r exact or from ``inner(side, speed)``."""
-    return tuple(support_stiffness(model, side, op, None if inner is None else
-                                   inner(side, op.speed)) for side in SIDES)
+from .stiffness import SIDES
 
 
 def _pack(model, supports, speed: float, law, tables: bool = True) -> dyn.RotorSystem:
@@ -42,13 +34,14 @@ class LumpedRotor(RotorModel):
     name = 'lumped'
     dof_names = dyn.DOF_NAMES
     stations = ('rotor_centre',)
+    unbalance_index = dyn.I_UNBALANCE
 
     def __init__(self, model=None):
         """(``model``: taken for the interface of :func:`.rotor.rotor_model`; nothing in this
         rotor depends on it before :meth:`build`.)"""
 
     def build(self, model, op, inner=None) -> dyn.RotorSystem:
-        return _pack(model, _supports(model, op, inner), op.speed, contact_law(model))
+        return _pack(model, self._supports(model, op, inner), op.speed, contact_law(model))
 
     def build_many(self, model, ops, tables: bool = True) -> list:
         """Inner-ring stiffness interpolated from a table over speed (one Jones solve per
@@ -64,7 +57,7 @@ class LumpedRotor(RotorModel):
         k_in = {s: inner_ring_stiffness_table(model, s, interferences, grid) for s in SIDES}
         table = StiffnessTable(grid, np.zeros(1), interferences, {}, k_in)
         law = contact_law(model)
-        return [_pack(model, _supports(model, op, lambda side, w, op=op: table.inner(
+        return [_pack(model, self._supports(model, op, lambda side, w, op=op: table.inner(
             side, w, op.interference)), op.speed, law, tables) for op in ops]
 
     def equilibrium(self, system) -> np.ndarray:
@@ -113,15 +106,6 @@ class LumpedRotor(RotorModel):
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         self.station(station)
         return states[:, :2]
-
-    def with_unbalance(self, system, unbalance: float) -> dyn.RotorSystem:
-        p = system.params.copy()
-        p[dyn.I_UNBALANCE] = unbalance
-        return replace(system, params=p)
-
-    def supports(self, system) -> dict:
-        return {s.side: dict(K_r=s.K_r, K_b=s.K_b, C_r=s.C_r, C_b=s.C_b, clearance=s.clearance)
-                for s in system.supports}
 
 
 __all__ = ['LumpedRotor']

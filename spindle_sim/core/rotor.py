@@ -31,18 +31,20 @@ method                     what it gives
 ``continue_cases``         parallel continuations of many cases, states kept (fit design 1X)
 ``probe``                  (N, 2) displacement (x, y) the probe sees at a station, from states
 ``orbit_size``             the probe orbit's extent from a sweep case's position extrema
-``with_unbalance``         the same system with another unbalance (no rebuild)
-``supports``               per-side support values for diagnostics (SI)
+``with_unbalance``         the same system with another unbalance (no rebuild; shared: a
+                           model names where its kernels keep it, ``unbalance_index``)
+``supports``               per-side support values for diagnostics (SI; shared)
 =========================  ==================================================================
 """
 
 from __future__ import annotations
 
 import abc
+from dataclasses import replace
 
 import numpy as np
 
-from . import DEFAULT_ROTOR  # noqa: F401  (re-exported)
+from . import DEFAULT_ROTOR, SWEEP_ROTOR  # noqa: F401  (re-exported)
 
 STATUS_OK = 0
 INTEGRATORS = ('auto', 'exponential', 'rk4')    # 'auto': the model's default (its first)
@@ -215,13 +217,30 @@ class RotorModel(abc.ABC):
         v[:, :nd] = states[:, nd:]
         return self.probe(v, station)
 
-    @abc.abstractmethod
-    def with_unbalance(self, system, unbalance: float):
-        """``system`` with unbalance ``unbalance`` (kg m)."""
+    # the place of the unbalance (kg m) in a system's packed ``params`` (each model's kernels)
+    unbalance_index: int | None = None
 
-    @abc.abstractmethod
+    def _supports(self, model, op, inner) -> tuple:
+        """SupportStiffness of both sides at ``op``; k_r exact or from ``inner(side, speed)``
+        (both models' supports are the same fit models: :mod:`.stiffness`)."""
+        from .stiffness import SIDES, support_stiffness
+        return tuple(support_stiffness(model, side, op, None if inner is None else
+                                       inner(side, op.speed)) for side in SIDES)
+
+    def with_unbalance(self, system, unbalance: float):
+        """``system`` with unbalance ``unbalance`` (kg m): its packed ``params`` with
+        :attr:`unbalance_index` replaced (no rebuild)."""
+        if self.unbalance_index is None:
+            raise NotImplementedError(f'{type(self).__name__}: no unbalance_index')
+        p = system.params.copy()
+        p[self.unbalance_index] = unbalance
+        return replace(system, params=p)
+
     def supports(self, system) -> dict:
-        """{side: {'K_r', 'K_b', 'C_r', 'C_b', 'clearance'}} in SI, for diagnostics."""
+        """{side: {'K_r', 'K_b', 'C_r', 'C_b', 'clearance'}} in SI, for diagnostics (from the
+        system's ``supports``, the SupportStiffness it was built with)."""
+        return {s.side: dict(K_r=s.K_r, K_b=s.K_b, C_r=s.C_r, C_b=s.C_b, clearance=s.clearance)
+                for s in system.supports}
 
 
 def kernel_cached(dispatcher) -> bool | None:
@@ -245,10 +264,15 @@ def register(cls):
     return cls
 
 
-def rotor_model(name: str = 'lumped', model=None, integrator: str = 'auto') -> RotorModel:
+def rotor_model(name: str = SWEEP_ROTOR, model=None, integrator: str = 'auto') -> RotorModel:
     """The rotor model called ``name`` for the SpindleModel ``model`` (default: the configured
     one; only the flexible rotor's size depends on it) running ``integrator`` ('auto': the
-    model's default), ValueError naming the allowed ones."""
+    model's default), ValueError naming the allowed ones.
+
+    ``name`` defaults to :data:`SWEEP_ROTOR` ('lumped'), the default of the core's analyses and
+    the paper-figure commands, not to :data:`DEFAULT_ROTOR` ('flexible') of the vibrometer
+    paths (node, simulate, spectrum, orbit), which always name theirs: the table of defaults
+    (``core.params.DEFAULTS``, row ``sweep_rotor_model``) says why."""
     if name not in _MODULES:
         raise ValueError(f'rotor_model={name!r}: allowed {", ".join(rotor_models())}')
     if integrator not in INTEGRATORS:
@@ -265,5 +289,5 @@ def rotor_models() -> tuple:
     return tuple(sorted(_MODULES))
 
 
-__all__ = ['DEFAULT_ROTOR', 'RotorModel', 'register', 'rotor_model', 'rotor_models', 'STATUS_OK',
-           'INTEGRATORS']
+__all__ = ['DEFAULT_ROTOR', 'SWEEP_ROTOR', 'RotorModel', 'register', 'rotor_model',
+           'rotor_models', 'STATUS_OK', 'INTEGRATORS']

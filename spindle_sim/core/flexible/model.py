@@ -440,6 +440,7 @@ class FlexibleRotor(RotorModel):
     name = 'flexible'
     integrators = ('exponential', 'rk4')
     integrator = 'exponential'
+    unbalance_index = kr.I_UNBALANCE
 
     def __init__(self, geometry: Geometry | None = None, model=None,
                  integrator: str = 'exponential', dense: bool = True):
@@ -487,10 +488,6 @@ class FlexibleRotor(RotorModel):
         return self._dof_names
 
     # -- building -------------------------------------------------------------------------
-    def _supports(self, model, op, inner):
-        return tuple(support_stiffness(model, side, op, None if inner is None else
-                                       inner(side, op.speed)) for side in SIDES)
-
     def build(self, model, op, inner=None) -> FlexSystem:
         return self._fit(reduce(model, self.geometry, self._supports(model, op, inner),
                                 op.speed, n_modes=self.n_modes))
@@ -689,15 +686,6 @@ class FlexibleRotor(RotorModel):
     def probe(self, states: np.ndarray, station: str | None = None) -> np.ndarray:
         i = self.probe_index(station)
         return states[:, i:i + 2]
-
-    def with_unbalance(self, system, unbalance: float) -> FlexSystem:
-        p = system.params.copy()
-        p[kr.I_UNBALANCE] = unbalance
-        return replace(system, params=p)
-
-    def supports(self, system) -> dict:
-        return {s.side: dict(K_r=s.K_r, K_b=s.K_b, C_r=s.C_r, C_b=s.C_b, clearance=s.clearance)
-                for s in system.supports}
 
 
 def _with_tables(system: FlexSystem) -> FlexSystem:
