@@ -13,7 +13,8 @@ module                          responsibility
 ``interface``                   the node's topics (name, type, QoS, units, rate) and frame: one
                                 rclpy-free table for node, recorder, replay and tests
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache
-``core.params``                 frozen SI dataclasses, config loader, input and run checks
+``core.params``                 frozen SI dataclasses, config loader, input and run checks,
+                                the one table of defaults (node vs commands, and why)
 ``core.clearance``              outer-ring clearance fit: thermal clearance, vector contact
                                 force of the bore (Eqs. 1-5), outer-ring stiffness (Fig. 3)
 ``core.interference``           inner-ring interference fit: Jones ball model, Hertz

@@ -9,6 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..core.params import DEFAULTS      # (stdlib only: the one table of defaults)
+
+
+def _d(name: str):
+    """The commands' default of ``name`` (the table says why it differs from the node's)."""
+    return DEFAULTS[name].command
+
 
 def model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument('--config', metavar='YAML', default=None,
@@ -26,20 +33,23 @@ def op_args(p, multi=False, speed=True):
     nargs = '+' if multi else None
     more = ' (one or more)' if multi else ''
     if speed:
-        p.add_argument('--speed-rpm', type=float, default=[10000.0] if multi else 10000.0,
-                       nargs=nargs, metavar='RPM', help=f'spindle speed{more} (default 10000)')
+        n0 = _d('speed_rpm')
+        p.add_argument('--speed-rpm', type=float, default=[n0] if multi else n0,
+                       nargs=nargs, metavar='RPM', help=f'spindle speed{more} (default {n0:g})')
+    c0, i0 = _d('clearance_um'), _d('interference_um')
     p.add_argument('--clearance-um', type=float, default=None, nargs=nargs,
                    metavar='UM', help=f'outer-ring clearance fit C_0{more} (default: the '
-                                      "model file's fits, else 4)")
+                                      f"model file's fits, else {c0:g})")
     p.add_argument('--interference-um', type=float, default=None,
                    nargs=nargs, metavar='UM',
                    help=f"inner-ring interference fit{more} (default: the model file's fits, "
-                        'else 10)')
-    p.set_defaults(_fits_default=(4.0, 10.0, multi))
+                        f'else {i0:g})')
+    p.set_defaults(_fits_default=(c0, i0, multi))
     p.add_argument('--unbalance-gmm', type=float, default=None, nargs=nargs, metavar='GMM',
-                   help=f'rotor unbalance{more} (default from config: 20 g mm)')
+                   help=f'rotor unbalance{more} (default from config: '
+                        f'{_d("unbalance_gmm"):g} g mm)')
     p.add_argument('--preload-n', type=float, default=None, metavar='N',
-                   help='axial preload (default from config: 450 N)')
+                   help=f'axial preload (default from config: {_d("preload_n"):g} N)')
 
 
 def rotor_args(p, default: str) -> None:
@@ -57,7 +67,8 @@ def rotor_args(p, default: str) -> None:
 
 
 def integrator_arg(p) -> None:
-    p.add_argument('--integrator', choices=('auto', 'exponential', 'rk4'), default='auto',
+    p.add_argument('--integrator', choices=('auto', 'exponential', 'rk4'),
+                   default=_d('integrator'),
                    help="time integrator: auto (the rotor model's default: flexible "
                         'exponential, lumped rk4), exponential (exponential Adams, 4th order, '
                         'in modal coordinates; flexible only) or rk4 (classical RK4, the '
@@ -72,7 +83,7 @@ def rotor_from(args, model=None):
     return rotor, rotor.station(args.probe_station)
 
 
-def run_args(p, duration=1.0, transient=0.2):
+def run_args(p, duration=_d('duration_s'), transient=_d('transient_s')):
     p.add_argument('--duration-s', type=float, default=duration, metavar='S',
                    help=f'simulated time, up to 3600 s (default {duration:g})')
     p.add_argument('--transient-s', type=float, default=None, metavar='S',
@@ -84,7 +95,7 @@ def run_args(p, duration=1.0, transient=0.2):
 
 
 def start_arg(p):
-    p.add_argument('--start', choices=('equilibrium', 'centre'), default='equilibrium',
+    p.add_argument('--start', choices=('equilibrium', 'centre'), default=_d('start'),
                    help='initial state: static equilibrium (default) or every mass at its bore '
                         'centre')
 
@@ -177,13 +188,14 @@ def rig_args(p, count: int) -> None:
                    metavar=('FIRST', 'LAST', 'COUNT'),
                    help=f'speed grid: first, last rpm and number of speeds (default 1000 20000 '
                         f'{count})')
+    c0, i0 = _d('rig_clearance_um'), _d('rig_interference_um')
     p.add_argument('--clearance-um', type=float, default=None,
                    help="outer-ring clearance fit C_0, um (default: the model file's fits, else "
-                        '6: the rig, paper Sec. 4)')
+                        f'{c0:g}: the rig, paper Sec. 4)')
     p.add_argument('--interference-um', type=float, default=None,
                    help="inner-ring interference fit, um (default: the model file's fits, else "
-                        '10: the rig)')
-    p.set_defaults(_fits_default=(6.0, 10.0, False))
+                        f'{i0:g}: the rig)')
+    p.set_defaults(_fits_default=(c0, i0, False))
 
 
 def resolve_fits(args) -> None:

@@ -249,7 +249,7 @@ def starts_for(systems, start: str, rotor=None) -> list:
 
 def _rotor(rotor):
     from .rotor import rotor_model
-    return rotor if rotor is not None else rotor_model('lumped')
+    return rotor if rotor is not None else rotor_model()       # (SWEEP_ROTOR: lumped)
 
 
 def _probe_column(dof_names: tuple, probe_index: int, dof: str) -> int:

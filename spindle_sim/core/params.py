@@ -237,6 +237,62 @@ INPUT_RANGES = {
 }
 
 
+# --- defaults, one table ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Default:
+    """One default of an input, in its edge unit: the node's (its ROS parameter, repeated in
+    config/spindle_sim.yaml; None: the node has no such input) and the ``spindle-sim``
+    commands' (None: the same as the node's), with ``why`` where they differ."""
+
+    node: object
+    cli: object = None
+    why: str = ''
+
+    @property
+    def command(self):
+        """The commands' default."""
+        return self.node if self.cli is None else self.cli
+
+
+# Read by the node's parameter specs (:data:`spindle_sim.engine.settings.SPECS`, hence its
+# ParameterDescriptors) and by the command line's flags (:mod:`spindle_sim.cli.flags`), nowhere
+# else. Unbalance and preload: a model file (--config, model_config) replaces both sides'
+# (:func:`spindle_sim.engine.settings.model_defaults`); clearance and interference: a model file's
+# ``fits`` replace the commands' (``resolve_fits``).
+DEFAULTS = {
+    'speed_rpm': Default(
+        6000.0, 10000.0,
+        "the commands analyse the paper's operating point of Figs. 12-14 (10000 rpm, C_0 4 um, "
+        'Delta I 10 um), so that their first numbers compare with its figures; the node streams '
+        'a live spindle at an everyday speed, where the flexible rotor runs in real time at 100 '
+        "kHz with the exponential integrator's longer 20 us step (MODEL.md: taken at 3000 and "
+        "8000 rpm with the node's fits, refused at 10000 rpm)"),
+    'clearance_um': Default(4.0),
+    'interference_um': Default(
+        2.0, 10.0,
+        "the paper's Fig. 12-14 point for the commands (10 um); a light fit for the node (2 um, "
+        "the low end of Fig. 6's 2-20 um)"),
+    'unbalance_gmm': Default(20.0),             # = config/spindle_model.yaml
+    'preload_n': Default(450.0),                # = config/spindle_model.yaml
+    'rig_clearance_um': Default(
+        None, 6.0, "fig22 and campbell use the test rig's fits (paper Sec. 4: C_0 6 um, "
+        'Delta I 10 um); the node has no rig command'),
+    'rig_interference_um': Default(None, 10.0, "the test rig's (paper Sec. 4)"),
+    'step_s': Default(1e-5),                    # the node: sample_rate_hz = 1 / step_s
+    'duration_s': Default(None, 1.0, 'the node runs until stopped'),
+    'transient_s': Default(None, 0.2, 'the node analyses no transient: it streams'),
+    'start': Default('equilibrium'),
+    'integrator': Default('auto'),
+    'rotor_model': Default('flexible'),         # the node, simulate, spectrum, orbit
+    'sweep_rotor_model': Default(
+        None, 'lumped',
+        'the paper-figure analyses (poincare, bifurcation, fitmap, fit-design, figures) and the '
+        "core's analyses and rotor_model() default to the paper's own 6-DOF model, whose "
+        'numbers they compare with; the vibrometer paths (node, simulate, spectrum, orbit) to '
+        'the flexible rotor seen at the shaft end, as the rig was measured'),
+}
+
+
 def _shown(value) -> str:
     """A value for an error message: plain Python numbers (never ``np.float64(...)``)."""
     if isinstance(value, bool):

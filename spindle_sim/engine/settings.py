@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ..core.analysis import WINDOWS
-from ..core.params import (GMM, INPUT_RANGES, RPM, UM, SpindleModel, check_range,
+from ..core.params import (DEFAULTS, GMM, INPUT_RANGES, RPM, UM, SpindleModel, check_range,
                            validate_inputs, with_inputs)
 from ..core.rotor import DEFAULT_ROTOR
 from ..core.vibrometer import VibrometerConfig
@@ -49,29 +49,37 @@ class Spec:
         return {float: DOUBLE, int: INTEGER, bool: BOOL, str: STRING}[type(self.default)]
 
 
-def _core(name: str, default: float, group: str, extra: str = '') -> Spec:
+def _core(name: str, group: str, extra: str = '') -> Spec:
     lo, hi, unit, what = INPUT_RANGES[name]
-    return Spec(name, float(default), unit, what + extra, lo, hi, group=group)
+    return Spec(name, float(DEFAULTS[name].node), unit, what + extra, lo, hi, group=group)
 
 
-# The embedded defaults (config/spindle_sim.yaml repeats them; a test keeps the two equal).
+def _node(name: str):
+    """The node's default of ``name`` in the one table (core.params.DEFAULTS)."""
+    return DEFAULTS[name].node
+
+
+# The embedded defaults: the inputs' from core.params.DEFAULTS (the table that says why the
+# command line's differ), the engine's own here (config/spindle_sim.yaml repeats them all; a
+# test keeps the two equal).
 SPECS = (
-    _core('speed_rpm', 6000.0, 'speed',
+    _core('speed_rpm', 'speed',
           '; a change ramps at spindle_acceleration_rpm_s with continuous unbalance phase'),
-    _core('clearance_um', 4.0, 'dynamics', ' (outer ring in its pedestal bore, radial)'),
-    _core('interference_um', 2.0, 'dynamics', ' (inner ring on the shaft)'),
-    _core('unbalance_gmm', 20.0, 'unbalance', ' (config/spindle_model.yaml: 20 g mm)'),
-    _core('preload_n', 450.0, 'dynamics', ' (config/spindle_model.yaml: 450 N)'),
+    _core('clearance_um', 'dynamics', ' (outer ring in its pedestal bore, radial)'),
+    _core('interference_um', 'dynamics', ' (inner ring on the shaft)'),
+    _core('unbalance_gmm', 'unbalance',
+          f' (config/spindle_model.yaml: {_node("unbalance_gmm"):g} g mm)'),
+    _core('preload_n', 'dynamics', f' (config/spindle_model.yaml: {_node("preload_n"):g} N)'),
     Spec('temperature_scale', 1.0, '1',
          'factor on all temperature rises of config/spindle_model.yaml (given at its reference '
          'speed, scaled with speed); 0 = isothermal', 0.0, 3.0, group='dynamics'),
     Spec('spindle_acceleration_rpm_s', 2000.0, 'rpm/s',
          'speed ramp rate for speed_rpm changes', 1.0, 100000.0, group='speed'),
-    Spec('start', 'equilibrium', '',
+    Spec('start', _node('start'), '',
          "initial state: 'equilibrium' (static rest under gravity) or 'centre' (every mass at "
          'its bore centre: falls and bounces first)', choices=('equilibrium', 'centre'),
          read_only=True, group='startup'),
-    Spec('sample_rate_hz', 100000.0, 'Hz',
+    Spec('sample_rate_hz', round(1.0 / _node('step_s'), 6), 'Hz',
          'vibrometer sampling rate = rate of published samples; the RK4 step is 1/sample_rate '
          'or an integer fraction of it', 1000.0, 1000000.0, read_only=True, group='startup'),
     Spec('publish_rate_hz', 100.0, 'Hz',
@@ -114,7 +122,7 @@ SPECS = (
          "rotor model: 'flexible' (FE shaft with tilt, bearings at their stations, probe at "
          "the shaft end) or 'lumped' (the paper's 6-DOF rotor, probe at the rotor centre)",
          choices=('lumped', 'flexible'), read_only=True, group='startup'),
-    Spec('integrator', 'auto', '',
+    Spec('integrator', _node('integrator'), '',
          "integrator: 'auto' (the rotor model's default: flexible 'exponential', lumped "
          "'rk4'), 'exponential' (exponential Adams, 4th order, in modal coordinates; flexible "
          "only) or 'rk4' (classical RK4, the reference)",

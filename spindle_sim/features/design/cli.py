@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from ...cli.flags import rotor_args
+from ...core import SWEEP_ROTOR
 from . import grid as gr
 
 # recommend.METRICS and runner.DEFAULT_BATCH_SECONDS, spelt out so that building the parser
@@ -87,7 +88,7 @@ def add_parser(subparsers):
     w.add_argument('--min-clearance-um', type=float, default=0.0, metavar='UM',
                    help='lowest clearance a window may start at (0)')
     w.add_argument('--bands', type=int, default=4, help='speed bands of the heat maps (4)')
-    rotor_args(p, 'lumped')
+    rotor_args(p, SWEEP_ROTOR)
     p.set_defaults(func=cmd_fit_design)
     return p
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import plots
 from ...cli.output import dumps
+from ...core import SWEEP_ROTOR
 from ...core import analysis as an
 from ...core.clearance import outer_ring_stiffness
 from ...core.interference import inner_ring_stiffness_table
@@ -31,7 +32,7 @@ class FigureSet:
     """Draws the figures into ``outdir``; ``quick`` uses coarser sweeps (for tests)."""
 
     def __init__(self, model: SpindleModel, outdir, quick=False, progress=None, threads=None,
-                 rotor: str = 'lumped'):
+                 rotor: str = SWEEP_ROTOR):
         from ...core.rotor import rotor_model
         self.model = model
         self.rotor = rotor_model(rotor, model)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ...core import DEFAULT_ROTOR
+from ...core import DEFAULT_ROTOR, SWEEP_ROTOR
 from ...cli.flags import (check_threads, finish, model_args, model_from, op_args, out_args,
                           progress, rotor_args, rotor_from, run_args, sweep_args, um, write_data)
 
@@ -55,7 +55,7 @@ def add_parsers(sub) -> None:
     op_args(p)
     sweep_args(p, parallel=False)
     out_args(p)
-    rotor_args(p, 'lumped')
+    rotor_args(p, SWEEP_ROTOR)
     p.set_defaults(func=cmd_poincare)
     p = sub.add_parser('bifurcation', help='bifurcation diagram against speed (Figs. 9, 11)',
                        description='Poincare points after the transient for each speed, '
@@ -71,7 +71,7 @@ def add_parsers(sub) -> None:
                    help='number of speeds, evenly spaced from min to max (400)')
     sweep_args(p)
     out_args(p)
-    rotor_args(p, 'lumped')
+    rotor_args(p, SWEEP_ROTOR)
     p.set_defaults(func=cmd_bifurcation)
     p = sub.add_parser('fitmap', help='maximum amplitude against clearance and interference '
                                       '(Figs. 17-19)',
@@ -81,7 +81,7 @@ def add_parsers(sub) -> None:
     op_args(p, multi=True)
     sweep_args(p)
     out_args(p)
-    rotor_args(p, 'lumped')
+    rotor_args(p, SWEEP_ROTOR)
     p.set_defaults(func=cmd_fitmap)
 
 
