@@ -17,6 +17,10 @@ def _d(name: str):
     return DEFAULTS[name].command
 
 
+def _step_text() -> str:
+    return f'{_d("step_s"):.0e}'.replace('e-0', 'e-')      # 1e-5
+
+
 def model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument('--config', metavar='YAML', default=None,
                    help='spindle model data (default: the packaged config/spindle_model.yaml)')
@@ -89,8 +93,13 @@ def run_args(p, duration=_d('duration_s'), transient=_d('transient_s')):
     p.add_argument('--transient-s', type=float, default=None, metavar='S',
                    help=f'time discarded before the analysis (default {transient:g} s, at '
                         'most half the duration)')
-    p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
-                   help='RK4 step = vibrometer sample period, 1e-6 to 1e-3 s (default 1e-5)')
+    p.add_argument('--step-s', type=float, default=_d('step_s'), metavar='S',
+                   help='sample period (1 / sample rate), 1e-6 to 1e-3 s, each sample '
+                        'integrated in the fewest RK4 steps (at most 16) the rotor allows: a '
+                        'step that needs more is refused, naming the largest allowed; '
+                        'simulate --out also needs a sample rate that is a whole multiple of '
+                        'publish_rate_hz and decimated_rate_hz, and vibrometer.bandwidth_hz '
+                        f'below 0.45 of it (default {_step_text()})')
     start_arg(p)
 
 
@@ -105,8 +114,10 @@ def sweep_args(p, revs=300, skip=200, parallel=True):
     p.add_argument('--revs', type=int, default=revs, help=f'revolutions per case ({revs})')
     p.add_argument('--transient-revs', type=int, default=skip,
                    help=f'revolutions discarded before the section ({skip})')
-    p.add_argument('--step-s', type=float, default=1e-5, metavar='S',
-                   help='RK4 step, 1e-6 to 1e-3 s (1e-5)')
+    p.add_argument('--step-s', type=float, default=_d('step_s'), metavar='S',
+                   help="RK4 step, 1e-6 to 1e-3 s, refused where the rotor's stiffest mode "
+                        f'or its damping cannot take it at the lowest or highest speed '
+                        f'({_step_text()})')
     start_arg(p)
     if parallel:
         threads_arg(p)

@@ -21,6 +21,7 @@ from ..core.rotor import DEFAULT_ROTOR, rotor_model
 from ..interface import TOPICS, recorded_keys
 from . import settings as S
 from .integrator import CHUNK_BLOCKS, Integrator
+from .point import STREAM_RATES, check_step, check_stream_rates
 
 HARMONIC_ORDERS = (0.5, 1.0, 2.0, 3.0)
 
@@ -46,19 +47,25 @@ class StderrLog:
 
 
 def values_for(model, *, step_s: float = 1e-5, ideal_vibrometer: bool = False,
-               **overrides) -> dict:
+               analysis: bool = False, **overrides) -> dict:
     """The node's parameter values with ``overrides`` (parameter names), the sample rate from
-    ``step_s`` and real_time_factor 0, validated as the node validates them."""
-    step = check_range('step_s', step_s, *RUN_RANGES['step_s'])
-    fs = float(round(1.0 / step, 6))
+    ``step_s`` and real_time_factor 0, validated as the node validates them.
+
+    ``analysis``: for a run analysed here (``simulate`` without ``--out``, ``spectrum``,
+    ``orbit``), which makes no messages and uses no vibrometer: the message rates and the
+    vibrometer's low-pass that ``overrides`` leave unset follow the sample rate (the nearest
+    whole fraction, the highest bandwidth allowed), so that any step of the step rule
+    (:func:`.point.check_step`) runs; a recording keeps the node's and must fit them."""
+    fs = check_step(step_s)
     v = dict(S.defaults(), **S.model_defaults(model))
-    if 'wideband_rate_hz' not in overrides:    # the nearest whole fraction of this rate
-        v['wideband_rate_hz'] = fs / max(1, round(fs / v['wideband_rate_hz']))
-    for k in ('publish_rate_hz', 'decimated_rate_hz', 'wideband_rate_hz'):
-        ratio = fs / v[k]
-        if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(f'step_s={step_s:g}: the sample rate {fs:g} Hz must be a whole '
-                             f'multiple of {k} = {v[k]:g} Hz (e.g. step_s 1e-5, 5e-6, 2e-5)')
+    fitted = ('wideband_rate_hz',) + (STREAM_RATES if analysis else ())
+    for k in fitted:                    # unset: the nearest whole fraction of this rate
+        if overrides.get(k) is None:
+            v[k] = fs / max(1, round(fs / v[k]))
+    if analysis and overrides.get('vibrometer.bandwidth_hz') is None:
+        v['vibrometer.bandwidth_hz'] = min(v['vibrometer.bandwidth_hz'],
+                                           S.BANDWIDTH_FRACTION * fs)
+    check_stream_rates(step_s, fs, v)
     v.update({k: val for k, val in overrides.items() if val is not None})
     v.update(sample_rate_hz=fs, real_time_factor=0.0)
     if ideal_vibrometer:
@@ -159,15 +166,20 @@ def params_file_values(path) -> dict:
 
 
 def steady(model, values: dict, duration_s: float, transient_s: float, data: str | None = None,
-           progress=None, rotor=None, log=None, plot_points: int = 0) -> dict:
+           progress=None, rotor=None, log=None, plot_points: int = 0,
+           keep_probe: bool = False) -> dict:
     """Simulate and analyse the probe's true motion after ``transient_s``, chunk by chunk:
     orbit extent, harmonics (0.5X-3X), natural frequencies, equilibrium, supports (SI);
     every state written to ``data`` (.csv / .npy / .npz) as it comes; about ``plot_points``
-    evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2))."""
+    evenly spaced probe samples kept for a figure (``summary['plot']``: t, (N, 2));
+    ``keep_probe``: every probe sample after the transient kept (``summary['probe']``, (N, 2),
+    m: what ``spectrum`` and ``orbit`` analyse further)."""
     from ..io.columns import ColumnWriter
     rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model,
                                  values.get('integrator', 'auto'))
     total = samples_for(values, duration_s)
+    if not values['speed_rpm'] > 0:
+        raise ValueError('speed_rpm must be > 0 to analyse a rotating spindle')
     fs = values['sample_rate_hz']
     skip = int(round(transient_s * fs))
     f_rot = values['speed_rpm'] / 60.0
@@ -178,7 +190,7 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     names = ['t_s'] + [f'{n}_m' for n in rotor.dof_names]
     writer = ColumnWriter(data, names, total) if data else None
     stride = max(1, total // plot_points) if plot_points else 0
-    kept_t, kept = [], []
+    kept_t, kept, probe = [], [], []
     done = 0
     try:
         while done < total:
@@ -189,6 +201,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
             if a < n:
                 ext.add(xy[a:])
                 fit.add(xy[a:])
+                if keep_probe:
+                    probe.append(xy[a:].copy())
             t = np.arange(done + 1, done + n + 1) / fs
             if writer:
                 writer.write([t, *blk.states[:, :rotor.n_dof].T])
@@ -220,6 +234,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
     summary['data'] = path
     if stride:
         summary['plot'] = (np.concatenate(kept_t), np.concatenate(kept))
+    if keep_probe:
+        summary['probe'] = (np.concatenate(probe) if probe else np.empty((0, 2)))
     return summary
 
 

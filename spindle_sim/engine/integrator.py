@@ -33,6 +33,7 @@ import numpy as np
 
 from ..core.params import RPM
 from . import settings as S
+from .point import Prepared, check_substeps
 from .worker import BuildRequest, Built, StiffnessWorker
 
 # blocks integrated and measured together at real_time_factor 0 (here, not in simulation.py,
@@ -81,34 +82,38 @@ class Integrator:
     """The rotor integrated chunk by chunk. :meth:`apply` is thread-safe; the rest runs on
     one thread (the integrate thread, or the caller's when headless)."""
 
-    def __init__(self, values: dict, base_model, rotor, log, station: str | None = None,
+    def __init__(self, config, base_model, rotor, log, station: str | None = None,
                  scenario=None):
-        v = self.values = dict(values)
+        """``config``: the validated :class:`.settings.Config` (or a dict of validated
+        parameter values, configured here)."""
+        c = self.config = S.config_of(config, base_model)
         self.rotor = rotor
         self.log = log
-        self.fs = float(v['sample_rate_hz'])
+        self.fs = c.sample_rate
         self.station = rotor.station(station)
         self._changes = queue.Queue()
         self.lock = threading.Lock()            # guards what snapshot() reads
         self.worker = StiffnessWorker(rotor, base_model, 1.0 / self.fs)
         self.base_model = base_model
-        self.model = S.model_for(base_model, v)
-        self.applied = {k: v[k] for k in RAMPED}     # what the current system was built with
-        self.omega = self.omega_target = v['speed_rpm'] * RPM
-        self.accel = v['spindle_acceleration_rpm_s'] * RPM
+        self.applied = {k: c[k] for k in RAMPED}     # what the current system was built with
+        self.omega = self.omega_target = c.op.speed
+        self.accel = c.acceleration
         self.history = rotor.new_history()      # the multistep integrator's, None for RK4
-        first = self.worker.build(BuildRequest(dict(v), self.omega, True, None))
+        first = self.worker.build(BuildRequest(c, self.omega, True, None))
         if first.error:
             raise ValueError(first.error)
+        # the step rule's last part: a sample period the rotor can integrate (engine.point)
+        check_substeps(rotor, Prepared(first.system, first.rest, first.natural_hz,
+                                       first.substeps), 1.0 / self.fs)
         self.info = {}
         self._swap(first)
-        self.y = rotor.start_state(first.system, v['start'], first.rest)
+        self.y = rotor.start_state(first.system, c.start, first.rest)
         # the vibrometer's zero: the probe's position with the rotor at rest
         self.reference = rotor.probe(first.rest[None, :], self.station)[0].copy()
         self.phase = 0.0
         self.rev = 0
         self.next_index = 1
-        self.block = int(round(self.fs / v['publish_rate_hz']))
+        self.block = c.block
         self.epoch = 0
         self.divergences = 0
         self.last_divergence = ''
@@ -138,20 +143,31 @@ class Integrator:
         return self.omega / RPM
 
     @property
+    def model(self):
+        """The SpindleModel of the current configuration (unbalance, preload, temperatures)."""
+        return self.config.model
+
+    @property
+    def values(self) -> dict:
+        """The current parameters as set (a copy; ROS names, edge units)."""
+        return dict(self.config.values)
+
+    @property
     def ramping(self) -> bool:
         return self.omega != self.omega_target or (self.applied != self._targets() and
                                                    self._failed != self._targets())
 
     # -- the integrate thread --------------------------------------------------------------
     def _targets(self) -> dict:
-        return {k: self.values[k] for k in RAMPED}
+        return {k: self.config[k] for k in RAMPED}
 
     def _swap(self, built: Built) -> None:
         """Use a finished build at this block boundary (the latest unbalance wins)."""
         self.system = self.rotor.with_unbalance(built.system, self.model.unbalance)
         self.substeps = built.substeps
         self.rest = built.rest
-        self.applied = {k: built.request.values[k] for k in RAMPED}
+        self.applied = {k: built.request.config[k] for k in RAMPED}
+        self.built_op = built.request.config.op      # its fits in SI (speed: the target's)
         with self.lock:
             self.info = dict(natural_hz=built.natural_hz, supports=built.supports,
                              substeps=built.substeps, system_rpm=built.request.speed / RPM,
@@ -166,27 +182,25 @@ class Integrator:
             except queue.Empty:
                 return fwd
             groups = set()
+            if '_state' in ch:
+                self.y[:] = ch.pop('_state')
             for k, val in ch.items():
-                if k == '_state':
-                    self.y[:] = val
-                    continue
-                self.values[k] = val
                 group = S.SPEC[k].group
                 groups.add(group)
                 if group in ('vibrometer', 'spectrum', 'pacing', 'diagnostics'):
                     fwd[k] = val
-            v = self.values
+            if ch:
+                self.config = c = self.config.changed(ch, self.base_model)
             if 'speed' in groups:
-                self.omega_target = v['speed_rpm'] * RPM
-                self.accel = v['spindle_acceleration_rpm_s'] * RPM
+                self.omega_target = c.op.speed
+                self.accel = c.acceleration
             if groups & {'dynamics', 'unbalance'}:
-                self.model = S.model_for(self.base_model, v)
                 self.epoch += 1
                 self._kin = None
             if 'unbalance' in groups:
                 self.system = self.rotor.with_unbalance(self.system, self.model.unbalance)
             if 'block' in groups:
-                self.block = int(round(self.fs / v['publish_rate_hz']))
+                self.block = c.block
 
     def _next_values(self) -> dict:
         """The ramped parameters one step from the applied ones toward the targets."""
@@ -207,7 +221,7 @@ class Integrator:
                            f'{built.error}')
             # the fit steps toward these targets stop (the last good system stays); a new
             # change of them retries; retunes for speed go on with the fits applied so far
-            if built.request.values != dict(self.values, **self.applied):
+            if built.request.config.values != dict(self.config.values, **self.applied):
                 self._failed = self._targets()
             else:
                 self._full_speed = built.request.speed     # not this exact build again
@@ -222,7 +236,9 @@ class Integrator:
         the next ``samples``)."""
         fits = (self.applied != self._targets() and self._failed != self._targets() and
                 self.next_index >= self._ramp_blocked_until)
-        values = dict(self.values, **(self._next_values() if fits else self.applied))
+        step = self._next_values() if fits else self.applied
+        config = (self.config if step == self._targets() else
+                  self.config.changed(step, self.base_model))
         if fits:
             self._ramp_blocked_until = self.next_index + self.block   # one step per block
         if self.omega != self.omega_target:
@@ -232,16 +248,16 @@ class Integrator:
             ahead = min(max(ahead, lo), hi)
             if fits or abs(ahead - self._requested_speed) >= RETUNE_RPM * RPM:
                 self._requested_speed = ahead
-                return BuildRequest(values, ahead, False, self.rest)
+                return BuildRequest(config, ahead, False, self.rest)
             return None
         if fits or self._full_speed != self.omega:
             # intermediate steps of a ramp reuse the rest state and the inner-ring table; the
             # last one is exact, with its own equilibrium
-            last = all(values[k] == self.values[k] for k in RAMPED)
+            last = all(config[k] == self.config[k] for k in RAMPED)
             self._requested_speed = self.omega
             if last:
                 self._full_speed = self.omega
-            return BuildRequest(values, self.omega, last, self.rest)
+            return BuildRequest(config, self.omega, last, self.rest)
         return None
 
     def _retune(self, samples: int, sync: bool) -> None:
@@ -282,8 +298,7 @@ class Integrator:
         """Bearing kinematics of ``side`` at ``speed`` for the current model and fit."""
         if self._kin is None:
             from ..core.bearing_faults import KinematicsCache
-            from ..core.params import UM
-            self._kin = KinematicsCache(self.model, self.values['interference_um'] * UM)
+            self._kin = KinematicsCache(self.model, self.config.op.interference)
         return self._kin(side, speed)
 
     def _scenario(self) -> list:

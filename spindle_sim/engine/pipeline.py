@@ -31,10 +31,11 @@ import time
 
 import numpy as np
 
-from ..core.rotor import DEFAULT_ROTOR, rotor_model
+from ..core.rotor import rotor_model
 from ..interface import STATE_JOINTS
 from ..io.cdr import Vector3StampedPacker
 from . import messages as M
+from . import settings as S
 from .diagnostics import DiagnosticsReporter
 from .integrator import CHUNK_BLOCKS, Integrator, os_thread_name
 from .measurement import Measurement
@@ -60,23 +61,26 @@ class Simulation:
     :meth:`apply`, :meth:`snapshot`, :meth:`stop`, :attr:`speed_rpm`.
     """
 
-    def __init__(self, values: dict, model, sink, log, rotor=None, station: str | None = None,
+    def __init__(self, config, model, sink, log, rotor=None, station: str | None = None,
                  scenario=None):
-        """``scenario``: a validated :class:`.scenario.Scenario` to play (its ``parameters``
-        already in ``values``); its actions go out on ``events`` (ground truth)."""
+        """``config``: the validated :class:`.settings.Config` (or a dict of validated
+        parameter values, configured here); ``scenario``: a validated
+        :class:`.scenario.Scenario` to play (its ``parameters`` already in ``config``); its
+        actions go out on ``events`` (ground truth)."""
+        config = S.config_of(config, model)
         self.sink = sink
         self.scenario = scenario
         self.log = log
-        self.rotor = rotor or rotor_model(values.get('rotor_model', DEFAULT_ROTOR), model,
-                                 values.get('integrator', 'auto'))
-        self.fs = float(values['sample_rate_hz'])
+        self.rotor = rotor or rotor_model(config.rotor_model, model, config.integrator)
+        self.fs = config.sample_rate
         self.clock = M.SampleClock(self.fs)
-        self.integ = Integrator(values, model, self.rotor, log,
-                                station or values.get('probe_station') or None, scenario)
+        self.integ = Integrator(config, model, self.rotor, log,
+                                station or config.probe_station, scenario)
         self.reference = self.integ.reference
         chunk = CHUNK_BLOCKS * int(self.fs / 10.0)      # blocks are at most fs / 10 samples
-        self.meas = Measurement(values, self.rotor, self.integ.station, self.reference, chunk)
-        frame = values['frame_id']
+        self.meas = Measurement(dict(config.values), self.rotor, self.integ.station,
+                                self.reference, chunk)
+        frame = config['frame_id']
         self.cloud = M.CloudPacker(frame, self.fs)
         self.v3 = Vector3StampedPacker(frame).pack
         self._polygon = {k: M.PolygonPacker(frame) for k in ('spectrum_x', 'spectrum_y')}
@@ -89,7 +93,7 @@ class Simulation:
         self._dec_cv = threading.Condition()
         self._lock = threading.Lock()
         self._threads = []
-        self._rtf = float(values['real_time_factor'])
+        self._rtf = config.real_time_factor
         self._anchor = None                     # (wall monotonic s, sim s) of the pacing
         self._next_spectrum = 0
         self._steady = True
@@ -241,7 +245,7 @@ class Simulation:
         os_thread_name('spindle.integr')
         integ = self.integ
         while not self._stop.is_set():
-            paced = integ.values['real_time_factor'] > 0
+            paced = integ.config.real_time_factor > 0
             blocks = CHUNK_BLOCKS_PACED if paced else CHUNK_BLOCKS
             blk = integ.chunk(blocks, sync=not paced)
             while not self._stop.is_set():
@@ -360,9 +364,9 @@ class Simulation:
         linear over the chunk: a ramp's), the target speed, the fits as simulated."""
         n = blk.states.shape[0]
         omega = blk.omega0 + (blk.omega1 - blk.omega0) * (j + 1) / n
-        applied = self.integ.applied
-        pos = [float(blk.angles[j]) % (2 * math.pi), 0.0, applied['clearance_um'] * 1e-6,
-               applied['interference_um'] * 1e-6, float(self.integ.model.unbalance)]
+        built = self.integ.built_op              # the fits the current system was built with
+        pos = [float(blk.angles[j]) % (2 * math.pi), 0.0, built.clearance, built.interference,
+               float(self.integ.model.unbalance)]
         vel = [omega, self.integ.omega_target, 0.0, 0.0, 0.0]
         return M.joint_state(t_ns, '', STATE_JOINTS, pos, vel)
 

@@ -384,10 +384,68 @@ def vibrometer_config(values: dict) -> VibrometerConfig:
         enable_clipping=bool(v['vibrometer.clipping_enabled']))
 
 
+@dataclass(frozen=True)
+class Config:
+    """The simulation's settings after validation, frozen, in SI: what travels from the node
+    (or a headless run) through :class:`.pipeline.Simulation` and :class:`.integrator.Integrator`
+    to the stiffness worker. Made by :func:`configure`, the one place where the parameters'
+    edge units (um, rpm, g mm, rpm/s) become SI; a change makes a new one (:meth:`changed`).
+
+    ``values`` keeps the parameters as set (ROS names, edge units, read-only): what
+    /diagnostics echoes and the measuring side reads."""
+
+    values: object                     # MappingProxyType {name: value}
+    model: SpindleModel                # base model with unbalance, preload, temperature scale
+    op: object                         # OperatingPoint: target speed (rad/s) and fits (m)
+    acceleration: float                # rad/s^2 of a speed ramp
+    sample_rate: float                 # Hz
+    block: int                         # samples per published message
+    start: str
+    rotor_model: str
+    integrator: str
+    probe_station: str | None
+    real_time_factor: float
+    vibrometer: VibrometerConfig
+
+    def __getitem__(self, name: str):
+        """A parameter as set (edge units): ``config['speed_rpm']``."""
+        return self.values[name]
+
+    def changed(self, changes: dict, base_model: SpindleModel) -> 'Config':
+        """The configuration with ``changes`` (validated parameter values) applied."""
+        return configure(dict(self.values, **changes), base_model)
+
+
+def configure(values: dict, base_model: SpindleModel) -> Config:
+    """The frozen SI :class:`Config` of validated ``values`` (see :func:`validate`): µm, rpm,
+    g mm and rpm/s converted here, once."""
+    from types import MappingProxyType
+
+    from ..core.params import OperatingPoint
+    v = dict(values)
+    fs = float(v['sample_rate_hz'])
+    return Config(
+        values=MappingProxyType(v), model=model_for(base_model, v),
+        op=OperatingPoint(speed=v['speed_rpm'] * RPM, clearance=v['clearance_um'] * UM,
+                          interference=v['interference_um'] * UM),
+        acceleration=v['spindle_acceleration_rpm_s'] * RPM, sample_rate=fs,
+        block=int(round(fs / v['publish_rate_hz'])), start=v['start'],
+        rotor_model=v.get('rotor_model', DEFAULT_ROTOR), integrator=v.get('integrator', 'auto'),
+        probe_station=v.get('probe_station') or None,
+        real_time_factor=float(v['real_time_factor']), vibrometer=vibrometer_config(v))
+
+
+def config_of(values, base_model: SpindleModel) -> Config:
+    """``values`` as a :class:`Config` (a Config stays as it is; a dict of validated values is
+    configured)."""
+    return values if isinstance(values, Config) else configure(values, base_model)
+
+
 IDEAL_VIBROMETER = {f'vibrometer.{p}_enabled': False
                     for p in ('runout', 'speckle', 'noise', 'lowpass', 'quantization',
                               'clipping')}
 
 __all__ = ['Spec', 'SPECS', 'SPEC', 'defaults', 'validate', 'spec_for', 'BANDWIDTH_FRACTION',
+           'Config', 'configure', 'config_of',
            'record_topics', 'RECORDABLE',
            'model_for', 'vibrometer_config', 'IDEAL_VIBROMETER']

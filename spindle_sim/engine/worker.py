@@ -11,22 +11,22 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..core.interference import inner_ring_stiffness_table
-from ..core.params import RPM, UM, OperatingPoint
+from ..core.params import RPM
 from ..core.stiffness import SIDES
 from . import settings as S
+from .point import MAX_SUBSTEPS, prepare_point
 
 SPEED_GRID_RPM = np.arange(0.0, 24000.0 + 1.0, 500.0)   # inner-ring table for ramps, rpm
-MAX_SUBSTEPS = 16              # RK4 steps per sample at most
 
 
 @dataclass(frozen=True)
 class BuildRequest:
-    values: dict               # the dynamics parameters to build with (edge units)
+    config: S.Config           # the settings to build with (SI, frozen)
     speed: float               # rad/s
     full: bool                 # exact fit models and a new equilibrium (else: ramp build)
     rest: np.ndarray | None    # equilibrium to reuse for a ramp build
@@ -126,23 +126,17 @@ class StiffnessWorker(threading.Thread):
     def build(self, req: BuildRequest) -> Built:
         t0 = time.perf_counter()
         try:
-            v = req.values
-            model = S.model_for(self.base_model, v)
-            op = OperatingPoint(speed=req.speed, clearance=v['clearance_um'] * UM,
-                                interference=v['interference_um'] * UM)
+            model = req.config.model
+            op = replace(req.config.op, speed=req.speed)
             inner = None if req.full else self._inner(model, op.interference)
-            system = self.rotor.build(model, op, inner)
-            rest = (self.rotor.equilibrium(system) if req.full or req.rest is None
-                    else req.rest)
-            nat = self.rotor.natural_frequencies(system, rest)
-            sub = self.rotor.substeps(system, rest, self.sample_period, MAX_SUBSTEPS)
-            # the integrator's own preparation about the rest (the flexible rotor's modal
-            # transform at this speed and fit; for an exact build also its internal step: the
-            # steps of a ramp run at 10 us), off the real-time path
-            system = self.rotor.prepare(system, rest,
-                                        self.sample_period / sub if req.full else None)
-            return Built(req, system, rest, nat, sub, self.rotor.supports(system),
-                         seconds=time.perf_counter() - t0)
+            # the one way to make a point ready (engine.point): the integrator's own
+            # preparation about the rest too (the flexible rotor's modal transform at this
+            # speed and fit; for an exact build also its internal step: the steps of a ramp
+            # run at 10 us), off the real-time path
+            p = prepare_point(self.rotor, model, op, self.sample_period, inner, req.rest,
+                              req.full)
+            return Built(req, p.system, p.rest, p.natural_hz, p.substeps,
+                         self.rotor.supports(p.system), seconds=time.perf_counter() - t0)
         except Exception as e:          # noqa: BLE001 - reported on /diagnostics; old system stays
             return Built(req, error=f'{type(e).__name__}: {e}', seconds=time.perf_counter() - t0)
 

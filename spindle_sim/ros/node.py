@@ -99,8 +99,11 @@ class SpindleSimNode(Node):
             for t in TOPICS}
         self.recorder = None
         self.record_error = ''
-        self.engine = Simulation(self._values, self._model, self, self.get_logger(),
-                                 scenario=self.scenario)
+        # the validated parameters as a frozen SI configuration (engine.settings.Config): the
+        # one conversion of um, rpm and g mm; a change goes to the engine as its names and
+        # values, validated by the on-set callback, and becomes a new Config there
+        self.engine = Simulation(S.configure(self._values, self._model), self._model, self,
+                                 self.get_logger(), scenario=self.scenario)
         self._start_recording()
         self._guard_parameter_types()
         self.add_on_set_parameters_callback(self._on_set_parameters)

@@ -44,7 +44,7 @@ from ...core.signals import signal_summary
 from ...core.params import GMM, INPUT_RANGES, RPM, UM, OperatingPoint, SpindleModel, check_range
 from ...core.vibrometer import Vibrometer
 from ...engine.settings import SPEC as _SPEC
-from ...engine.worker import MAX_SUBSTEPS
+from ...engine.point import run_point
 
 FEATURES = ('amplitude_1x', 'phase_1x', 'amplitude_2x', 'zero_peak', 'max_amplitude', 'p2p')
 PHASE_SIGMA_DEG = 1.0          # error model: a phase residual of 1 deg weighs as 1 sigma
@@ -394,17 +394,8 @@ def _simulate(rotor, station, model, vib, target: Target, transient: float):
     else:
         i0 = int(round(transient * fs)) + 1
         i1 = i0 + int(round(target.duration * fs))
-    system = rotor.build(model, target.op)
-    rest = rotor.equilibrium(system)
-    sub = rotor.substeps(system, rest, 1.0 / fs, MAX_SUBSTEPS)   # the node's
-    dt = 1.0 / (fs * sub)
-    system = rotor.prepare(system, rest, dt)       # (the exponential integrator's modes, step)
-    y = rest.copy()
-    states = np.empty((i1, rotor.n_state))
-    status, done = rotor.integrate(y, dt, i1 * sub, 0.0, target.op.speed, 0.0,
-                                   system, states, sub, rotor.new_history())
-    if status != 0:
-        raise rotor.diverged(status, done * dt, y)
+    # the engine's one way to run a point: its step rule, the node's RK4 steps per sample
+    states, rest = run_point(rotor, model, target.op, fs, i1)
     pos = rotor.probe(states, station) - rotor.probe(rest[None, :], station)
     t = np.arange(1, i1 + 1) / fs
     meas = Vibrometer(replace(vib, sample_rate=fs)).process(pos[:, 0], pos[:, 1],

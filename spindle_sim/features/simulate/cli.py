@@ -86,25 +86,27 @@ def add_parsers(sub) -> None:
 
 
 def _steady(args):
-    from ...core.analysis import steady_run
-    from ...core.params import validate_inputs, validate_run
-    model = model_from(args)
-    op = validate_inputs(args.speed_rpm, args.clearance_um, args.interference_um)
+    """``spectrum`` / ``orbit``: the operating point run as ``simulate`` runs it (the engine's
+    one way, :mod:`spindle_sim.engine.point`), every probe sample after the transient kept.
+    (values, summary, transient)."""
+    from ...core.params import load_model, validate_run
+    from ...engine import headless as H
     transient = validate_run(args.duration_s, args.transient_s, args.step_s, args.speed_rpm)
-    rotor, station = rotor_from(args, model)
-    return model, op, steady_run(model, op, duration=args.duration_s, transient=transient,
-                                 dt=args.step_s, start=args.start, rotor=rotor,
-                                 station=station)
+    model = load_model(args.config)
+    values = _engine_values(args, model)
+    s = H.steady(model, values, args.duration_s, transient, keep_probe=True)
+    return values, s, transient
 
 
-def _summary_json(op, run):
-    s = run.summary
-    out = {'speed_rpm': round(op.speed_rpm, 6), 'clearance_um': um(op.clearance),
-           'interference_um': um(op.interference),
-           'rotation_frequency_hz': s['rotation_frequency'],
-           'start': None, 'duration_s': None, 'transient_s': run.transient,
-           'rotor_model': run.rotor_model, 'probe_station': run.probe_station}
+def _summary_json(args, values, s, transient):
+    """The --json of one analysed point (simulate, spectrum, orbit)."""
+    out = {'speed_rpm': values['speed_rpm'], 'clearance_um': values['clearance_um'],
+           'interference_um': values['interference_um'],
+           'rotation_frequency_hz': s['rotation_frequency'], 'start': args.start,
+           'duration_s': args.duration_s, 'transient_s': transient,
+           'rotor_model': values['rotor_model'], 'probe_station': s['probe_station']}
     out.update(_summary_fields(s))
+    out['divergences'] = s['divergences']
     return out
 
 
@@ -141,7 +143,7 @@ def _refuse(args, why, **flags):
 
 def _model_path(args):
     """--config, else the model_config of --params-file, else None (the packaged model)."""
-    if args.config or not args.params_file:
+    if args.config or not getattr(args, 'params_file', None):
         return args.config
     from ...engine import headless as H
     return H.params_file_values(args.params_file).get('model_config') or None
@@ -151,7 +153,8 @@ def _engine_values(args, model):
     """The node's parameter values for this run: --params-file (a ros__parameters YAML such as
     config/spindle_sim.yaml), then the operating-point flags; validated as the node does."""
     from ...engine import headless as H
-    base = H.params_file_values(args.params_file) if args.params_file else {}
+    params_file = getattr(args, 'params_file', None)
+    base = H.params_file_values(params_file) if params_file else {}
     base.update(speed_rpm=float(args.speed_rpm), clearance_um=float(args.clearance_um),
                 interference_um=float(args.interference_um), start=args.start,
                 rotor_model=args.rotor, probe_station=args.probe_station or '')
@@ -164,7 +167,8 @@ def _engine_values(args, model):
     if getattr(args, 'compression', None):
         base['record_compression'] = args.compression
     return H.values_for(model, step_s=args.step_s,
-                        ideal_vibrometer=getattr(args, 'ideal_vibrometer', False), **base)
+                        ideal_vibrometer=getattr(args, 'ideal_vibrometer', False),
+                        analysis=not getattr(args, 'out', None), **base)
 
 
 def cmd_simulate(args) -> int:
@@ -190,12 +194,7 @@ def cmd_simulate(args) -> int:
         if bar:
             bar.close()
     op_rpm, c, i = values['speed_rpm'], values['clearance_um'], values['interference_um']
-    out = {'speed_rpm': op_rpm, 'clearance_um': c, 'interference_um': i,
-           'rotation_frequency_hz': s['rotation_frequency'], 'start': args.start,
-           'duration_s': args.duration_s, 'transient_s': transient,
-           'rotor_model': values['rotor_model'], 'probe_station': s['probe_station']}
-    out.update(_summary_fields(s))
-    out['divergences'] = s['divergences']
+    out = _summary_json(args, values, s, transient)
     if s['data']:
         out['data'] = s['data']
     if args.output:
@@ -270,14 +269,13 @@ def cmd_spectrum(args) -> int:
         _refuse(args, 'applies only with --output', fmax_hz='--fmax-hz')
     fmax = 1000.0 if args.fmax_hz is None else check_range('fmax_hz', args.fmax_hz, 1.0, 1e6,
                                                            'Hz')
-    model, op, run = _steady(args)
-    fs = run.trajectory.sample_rate
-    f, ax_ = amplitude_spectrum(run.signal('x'), fs, args.window)
-    _, ay = amplitude_spectrum(run.signal('y'), fs, args.window)
-    st = run.probe_station
-    out = _summary_json(op, run)
-    out.update(start=args.start, duration_s=args.duration_s, window=args.window,
-               resolution_hz=float(f[1]))
+    values, s, transient = _steady(args)
+    fs = values['sample_rate_hz']
+    f, ax_ = amplitude_spectrum(s['probe'][:, 0], fs, args.window)
+    _, ay = amplitude_spectrum(s['probe'][:, 1], fs, args.window)
+    st = s['probe_station']
+    out = _summary_json(args, values, s, transient)
+    out.update(window=args.window, resolution_hz=float(f[1]))
     for axis, a in (('x', ax_), ('y', ay)):
         i = int(np.argmax(a[1:])) + 1
         out[f'peak_{axis}'] = {'frequency_hz': float(f[i]), 'amplitude_um': um(a[i])}
@@ -285,8 +283,9 @@ def cmd_spectrum(args) -> int:
         out['data'] = write_data(args.data, {'f_hz': f, 'amp_x_m': ax_, 'amp_y_m': ay})
     if args.output:
         fig = plots.plot_spectrum(f, {f'x at {st}': ax_, f'y at {st}': ay},
-                                  f_rot=op.speed / (2 * np.pi), fmax=fmax,
-                                  title=f'{op.speed_rpm:g} rpm spectrum, {run.rotor_model} rotor')
+                                  f_rot=s['rotation_frequency'], fmax=fmax,
+                                  title=f'{values["speed_rpm"]:g} rpm spectrum, '
+                                        f'{values["rotor_model"]} rotor')
         out['output'] = plots.save(fig, args.output)
     hx, hy = out['harmonics_x_um'], out['harmonics_y_um']
     return finish(args, out, [
@@ -298,15 +297,15 @@ def cmd_spectrum(args) -> int:
 
 def cmd_orbit(args) -> int:
     from .. import plots
-    model, op, run = _steady(args)
-    out = _summary_json(op, run)
-    out.update(start=args.start, duration_s=args.duration_s)
+    values, s, transient = _steady(args)
+    out = _summary_json(args, values, s, transient)
+    x, y = s['probe'][:, 0], s['probe'][:, 1]
     if args.data:
-        out['data'] = write_data(args.data, {'x_m': run.signal('x'), 'y_m': run.signal('y')})
+        out['data'] = write_data(args.data, {'x_m': x, 'y_m': y})
     if args.output:
-        fig = plots.plot_orbits({run.probe_station: (run.signal('x'), run.signal('y'))},
-                                title=f'axis orbit, {op.speed_rpm:g} rpm, {run.rotor_model} '
-                                      f'rotor')
+        fig = plots.plot_orbits({s['probe_station']: (x, y)},
+                                title=f'axis orbit, {values["speed_rpm"]:g} rpm, '
+                                      f'{values["rotor_model"]} rotor')
         out['output'] = plots.save(fig, args.output)
     return finish(args, out, [
         f'orbit range {out["range_um"]:.3f} um (p-p x {out["p2p_x_um"]:.3f}, '
