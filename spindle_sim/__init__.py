@@ -39,7 +39,7 @@ module                          responsibility
 ``core.envelope``               band-pass, Hilbert envelope, envelope spectrum, matches
 ``core.order_tracking``         1X / 2X against speed of a run-up, critical speeds
 ``engine``                      the simulation engine shared by node, headless and CLI
-                                (its own table: settings, integrator, worker, measurement,
+                                (its own table: settings, point, integrator, worker, measurement,
                                 diagnostics, messages, pipeline, sinks, headless)
 ``io.cdr`` / ``io.msgdefs``     numpy CDR for the published types; rosbag2-style schemas
 ``io.mcap_writer`` / ``_reader`` / ``recover``   rosbag2-compatible MCAP, crash recovery

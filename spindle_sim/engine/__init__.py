@@ -3,7 +3,10 @@
 =========================  ======================================================================
 module                     responsibility
 =========================  ======================================================================
-``engine.settings``        the parameter table (defaults, ranges, units), the one validator
+``engine.settings``        the parameter table (defaults, ranges, units), the one validator,
+                           the frozen SI ``Config`` made of validated values (``configure``)
+``engine.point``           one way to run an operating point: the step rule, the system made
+                           ready (``prepare_point``), ``run_point`` (calibrate)
 ``engine.integrator``      blocks of RK4 samples, ramps of speed and fits, changes and retunes
                            at block boundaries, divergence reset
 ``engine.worker``          the retune worker: rotor systems built off the real-time path
@@ -13,7 +16,8 @@ module                     responsibility
 ``engine.messages``        every published message as exact CDR bytes
 ``engine.pipeline``        the engine: threads, pacing, messages to a sink
 ``engine.sinks``           the MCAP sink and the background (recording) sink
-``engine.headless``        the engine at real_time_factor 0: ``simulate`` and ``simulate --out``
+``engine.headless``        the engine at real_time_factor 0: ``simulate``, ``spectrum``,
+                           ``orbit`` and ``simulate --out``
 ``engine.scenario``        scenario YAML: parsed with lines, validated, played at block boundaries
 =========================  ======================================================================
 """
