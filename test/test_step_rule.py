@@ -39,8 +39,8 @@ def test_simulate_spectrum_orbit_take_the_same_steps(capsys, rotor):
 
 
 @pytest.mark.parametrize('step, what', [
-    ('1e-3', r'step_s=0.001 is too large for the lumped rotor at 10000 rpm: a sample takes at '
-             r'most 16 RK4 steps'),
+    ('1e-3', r'step_s=0.001 (sample_rate_hz=1000) is too large for the lumped rotor at 10000 '
+             r'rpm: a sample takes at most 16 RK4 steps'),
     ('2e-3', 'step_s=0.002 is outside the allowed range 1e-06 to 0.001 s'),
     ('0', 'step_s=0.0 is outside the allowed range 1e-06 to 0.001 s')])
 def test_simulate_spectrum_orbit_refuse_the_same_steps_alike(capsys, step, what):

@@ -88,13 +88,16 @@ def check_substeps(rotor, prepared: Prepared, sample_period: float) -> None:
     except ValueError as e:
         why = str(e).split(' is too large: ', 1)[-1]
         limit = re.search(r'allow(?:ed)? steps? up to ([0-9.eE+-]+) s', why)
-        allowed = (f'allowed step_s up to {MAX_SUBSTEPS * float(limit.group(1)):.3g} s'
-                   if limit else f'allowed: a step_s {MAX_SUBSTEPS} RK4 steps can take')
+        if limit:
+            top = MAX_SUBSTEPS * float(limit.group(1))
+            allowed = f'allowed step_s up to {top:.3g} s (sample_rate_hz from {1.0 / top:.4g})'
+        else:
+            allowed = f'allowed: a step_s that {MAX_SUBSTEPS} RK4 steps can take'
         speed = prepared.system.speed / RPM
         raise ValueError(
-            f'step_s={sample_period:g} is too large for the {rotor.name} rotor at {speed:g} '
-            f'rpm: a sample takes at most {MAX_SUBSTEPS} RK4 steps, here of {dt:.3g} s, and '
-            f'{why}; {allowed}') from None
+            f'step_s={sample_period:g} (sample_rate_hz={1.0 / sample_period:g}) is too large '
+            f'for the {rotor.name} rotor at {speed:g} rpm: a sample takes at most '
+            f'{MAX_SUBSTEPS} RK4 steps, here of {dt:.3g} s, and {why}; {allowed}') from None
 
 
 def run_point(rotor, model, op, sample_rate: float, samples: int, start=None) -> tuple:
