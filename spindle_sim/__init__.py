@@ -14,7 +14,8 @@ module                          responsibility
                                 rclpy-free table for node, recorder, replay and tests
 ``warmup``                      ``python -m spindle_sim.warmup``: fills numba's cache
 ``core.params``                 frozen SI dataclasses, config loader, input and run checks
-                                and their messages (um, rpm: the user's units)
+                                and their messages (um, rpm: the user's units), the one
+                                table of defaults (node vs commands, and why)
 ``core.clearance``              outer-ring clearance fit: thermal clearance, vector contact
                                 force of the bore (Eqs. 1-5), outer-ring stiffness (Fig. 3)
 ``core.interference``           inner-ring interference fit: Jones ball model, Hertz
@@ -39,7 +40,7 @@ module                          responsibility
 ``core.envelope``               band-pass, Hilbert envelope, envelope spectrum, matches
 ``core.order_tracking``         1X / 2X against speed of a run-up, critical speeds
 ``engine``                      the simulation engine shared by node, headless and CLI
-                                (its own table: settings, integrator, worker, measurement,
+                                (its own table: settings, point, integrator, worker, measurement,
                                 diagnostics, messages, pipeline, sinks, headless)
 ``io.cdr`` / ``io.msgdefs``     numpy CDR for the published types; rosbag2-style schemas
 ``io.mcap_writer`` / ``_reader`` / ``recover``   rosbag2-compatible MCAP, crash recovery
