@@ -55,12 +55,12 @@ as gravity is, piece by piece: over a step of k output steps with rows f_0 .. f_
     q(t + h) += a_(k-1),   a_j = e^(z / k) a_(j-1) + (h / k) phi_1(z / k) D f_j,   a_-1 = 0,
 
 the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`,
-:func:`exp_block_forced`). The force is not part of N, so the history is the same with and
-without it (a defect switched on or off needs no fresh start at the same step); the RK4
-start-up steps add ``Bd f`` of their output step's row to their constant load, as
-``kernels.rk4_block_forced`` does. Without a force (None) the unforced :func:`exp_block` runs,
-bit for bit as before. (The rotor runs a forced call on the short step: see
-``FlexibleRotor.integrate``.)
+:func:`exp_block`). The force is not part of N, so the history is the same with and without it
+(a defect switched on or off needs no fresh start at the same step); the RK4 start-up steps add
+``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block`` does with
+a force. Without a force (None) numba compiles the kernel apart, its force branches pruned: the
+unforced run bit for bit as before the input existed. (The rotor runs a forced call on the
+short step: see ``FlexibleRotor.integrate``.)
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
@@ -479,120 +479,6 @@ def _dense(q, E, B, cg, N, head, j, qd):
         qd[m + k] = xi
 
 
-@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
-              out, stride, mf, N, q, meta, boot, dense):
-    """Advance ``y`` in place by ``nsteps`` exponential Adams steps (the contract of
-    :func:`.kernels.rk4_block`). The history: ``N`` (4, 2m) the last four N, ``q`` (2m) the
-    modal state, ``meta`` = (valid rows, row of the current step); with fewer than 4 valid rows
-    the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
-    :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
-    and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
-    between are the method's dense output. Returns (status, output steps done)."""
-    Ed, Bd, cgd = dense
-    kd = Ed.shape[0] + 1
-    qd = np.empty(q.shape[0])
-    E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
-                                     mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
-    YT = mf[MF_YT]
-    m2 = y.shape[0]
-    n = m2 // 2
-    r = n - 4
-    u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
-    AT, g = kr._operator(AKCT, AGT, omega, alpha)
-    good = y.copy()
-    gyro = alpha != 0.0 or omega != ws
-    head = meta[1]
-    if meta[0] == 0:
-        _project(y, W, q)
-        _nonlinear(y, n, math.cos(phase0), math.sin(phase0), omega, alpha, p, tab_l, tab_r,
-                   P, PG, Kc, ws, u, N, head)
-        meta[0] = 1
-    count = 0
-    k_out = 0
-    c0 = math.cos(phase0)
-    s0 = math.sin(phase0)
-    cf, sf = _small_rotation(omega * dt)
-    booting = meta[0] < 4
-    base = dt / kd                      # output step
-    for i in range(nsteps // kd):
-        t1 = (i + 1) * dt
-        if not booting and kd > 1 and stride > 0:
-            # the dense outputs inside this step (history row ``head`` is its start)
-            for j in range(kd - 1):
-                count += 1
-                if count == stride:
-                    _dense(q, Ed, Bd, cgd, N, head, j, qd)
-                    _state(qd, YT, out[k_out])
-                    k_out += 1
-                    count = 0
-        elif kd > 1 and stride > 0:
-            # start-up: RK4 output steps of ``base``, the states between taken as they come
-            for j in range(kd - 1):
-                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
-                           AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-                count += 1
-                if count == stride:
-                    out[k_out, :] = y
-                    k_out += 1
-                    count = 0
-        if booting:
-            if kd > 1 and stride > 0:
-                _boot_step(y, i * dt + (kd - 1) * base, base, boot, phase0, omega, alpha, p,
-                           AT, g, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-            else:
-                _boot_step(y, i * dt, dt, boot * kd, phase0, omega, alpha, p, AT, g, AGT, bg,
-                           Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-            _project(y, W, q)
-        else:
-            _adams(q, E, B, cg, N, head)
-            _rows(q, Y, r, r + 4, y)
-            if gyro:
-                _rows(q, Y, n, m2, y)
-        # the shaft angle at the step's end
-        if (i + 1) % kr.RESYNC == 0 or alpha != 0.0:
-            ph = phase0 + omega * t1 + 0.5 * alpha * t1 * t1
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        else:
-            c_ = c0 * cf - s0 * sf
-            s0 = s0 * cf + c0 * sf
-            c0 = c_
-        head = (head + 1) % 4
-        _nonlinear(y, n, c0, s0, omega + alpha * t1, alpha, p, tab_l, tab_r, P, PG, Kc, ws, u,
-                   N, head)
-        if booting:
-            meta[0] += 1
-            booting = meta[0] < 4
-        if stride > 0:
-            count += 1
-        done = (i + 1) * kd
-        checking = done % kr.CHECK == 0 or done + kd > nsteps
-        emit = stride > 0 and count == stride
-        if (checking or emit) and meta[0] >= 4:
-            _state(q, YT, y)
-        if checking:
-            st = kr._status(y, p, n)
-            if st != STATUS_OK:
-                y[:] = good
-                meta[0] = 0
-                meta[1] = head
-                return st, done
-            good[:] = y
-        if emit:
-            out[k_out, :] = y
-            k_out += 1
-            count = 0
-    meta[1] = head
-    return STATUS_OK, (nsteps // kd) * kd
-
-
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _held(bg, Bf, force, row, bgf):
     """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
@@ -630,21 +516,30 @@ def _forced_parts(force, o0, kd, hold, e1, C, fa):
 
 
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l,
-                     tab_r, out, stride, mf, N, q, meta, boot, dense, force, hold, Bf, fargs):
-    """:func:`exp_block` with the external bearing force pair ``force`` (rows, 4), row r held
-    over output steps [r * hold, (r + 1) * hold) (``..dynamics`` explains it; ``Bf`` the
-    system's ``Bd``, (n, 4)). The start-up's RK4 steps add ``Bf f`` to their constant load, one
-    output step at a time; an Adams step and its dense outputs add the force exactly
-    (``fargs`` = (e1, C) of :meth:`ModalForm.force_args`, the force constant over each output
-    step). The force is not part of N: the history (the contact's residual, unbalance,
-    gyroscopic change) is the same as without it, a force switched on or off needs no fresh
-    start."""
+def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
+              out, stride, mf, N, q, meta, boot, dense, force=None, hold=1, Bf=None,
+              fargs=None):
+    """Advance ``y`` in place by ``nsteps`` exponential Adams steps (the contract of
+    :func:`.kernels.rk4_block`). The history: ``N`` (4, 2m) the last four N, ``q`` (2m) the
+    modal state, ``meta`` = (valid rows, row of the current step); with fewer than 4 valid rows
+    the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
+    :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
+    and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
+    between are the method's dense output. Returns (status, output steps done).
+
+    ``force`` (rows, 4): the external bearing force pair, row r held over output steps
+    [r * hold, (r + 1) * hold) (``..dynamics`` explains it; ``Bf`` the system's ``Bd``, (n, 4)).
+    The start-up's RK4 steps add ``Bf f`` to their constant load, one output step at a time; an
+    Adams step and its dense outputs add the force exactly (``fargs`` = (e1, C) of
+    :meth:`ModalForm.force_args`, the force constant over each output step). The force is not
+    part of N: the history (the contact's residual, unbalance, gyroscopic change) is the same as
+    without it, a force switched on or off needs no fresh start. ``force`` None (``hold``,
+    ``Bf``, ``fargs`` unused): numba compiles this kernel apart for it with every
+    ``force is not None`` branch pruned, the unforced run's arithmetic as it was before the
+    input existed."""
     Ed, Bdn, cgd = dense
-    e1, C = fargs
     kd = Ed.shape[0] + 1
     qd = np.empty(q.shape[0])
-    fa = np.empty((kd, q.shape[0]))
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     YT = mf[MF_YT]
@@ -652,7 +547,6 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     n = m2 // 2
     r = n - 4
     mq = q.shape[0]
-    rows = force.shape[0]
     u = np.empty(P.shape[0])
     k1 = np.empty(m2)
     k2 = np.empty(m2)
@@ -660,7 +554,12 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     k4 = np.empty(m2)
     tmp = np.empty(m2)
     acc = np.empty(n)
-    bgf = bg.copy()
+    load = bg                           # the RK4 steps' constant load
+    if force is not None:
+        e1, C = fargs
+        fa = np.empty((kd, mq))
+        rows = force.shape[0]
+        load = bg.copy()                # bg + Bf f of the held row
     AT, g = kr._operator(AKCT, AGT, omega, alpha)
     good = y.copy()
     gyro = alpha != 0.0 or omega != ws
@@ -679,36 +578,44 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     base = dt / kd                      # output step
     for i in range(nsteps // kd):
         t1 = (i + 1) * dt
-        o0 = i * kd
         if booting:
-            # start-up: RK4 output steps of ``base``, each with its held row
-            for j in range(kd):
-                _held(bg, Bf, force, min((o0 + j) // hold, rows - 1), bgf)
-                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
-                           AGT, bgf, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-                if j < kd - 1 and stride > 0:
-                    count += 1
-                    if count == stride:
-                        out[k_out, :] = y
-                        k_out += 1
-                        count = 0
+            if force is not None or (kd > 1 and stride > 0):
+                # start-up: RK4 output steps of ``base`` (each with its held force row), the
+                # states between taken as they come
+                for j in range(kd):
+                    if force is not None:
+                        _held(bg, Bf, force, min((i * kd + j) // hold, rows - 1), load)
+                    _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT,
+                               g, AGT, load, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+                    if j < kd - 1 and stride > 0:
+                        count += 1
+                        if count == stride:
+                            out[k_out, :] = y
+                            k_out += 1
+                            count = 0
+            else:
+                _boot_step(y, i * dt, dt, boot * kd, phase0, omega, alpha, p, AT, g, AGT, bg,
+                           Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
             _project(y, W, q)
         else:
-            _forced_parts(force, o0, kd, hold, e1, C, fa)
+            if force is not None:
+                _forced_parts(force, i * kd, kd, hold, e1, C, fa)
             if kd > 1 and stride > 0:
                 # the dense outputs inside this step (history row ``head`` is its start)
                 for j in range(kd - 1):
                     count += 1
                     if count == stride:
                         _dense(q, Ed, Bdn, cgd, N, head, j, qd)
-                        for k in range(mq):
-                            qd[k] += fa[j, k]
+                        if force is not None:
+                            for k in range(mq):
+                                qd[k] += fa[j, k]
                         _state(qd, YT, out[k_out])
                         k_out += 1
                         count = 0
             _adams(q, E, B, cg, N, head)
-            for k in range(mq):
-                q[k] += fa[kd - 1, k]
+            if force is not None:
+                for k in range(mq):
+                    q[k] += fa[kd - 1, k]
             _rows(q, Y, r, r + 4, y)
             if gyro:
                 _rows(q, Y, n, m2, y)
@@ -933,22 +840,20 @@ def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out
     or not valid for this call); with ``dense`` k > 1 each step is k steps ``dt`` long, the
     states in between its dense output (``nsteps`` a multiple of k). ``force`` (rows, 4): the
     external bearing force pair, row r held over steps [r * hold, (r + 1) * hold) of ``dt``
-    (:func:`exp_block_forced`); None: :func:`exp_block`, bit for bit as without the input.
+    (:func:`exp_block` with it); None: the kernel without it, bit for bit as before the input.
     (status, steps done)."""
     h = dt * dense
     mf = modal.kernel_args(h)
     hist = History() if history is None else history
     hist.arrays_for(system, modal.lam.size, h, y, phase0, omega)
-    if force is None:
-        st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out,
-                             stride, mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
-                             modal.dense_args(h, dense))
+    if force is None:               # the kernel compiled without the force input
+        extra = (None, 1, None, None)
     else:
-        st, done = exp_block_forced(
-            y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride, mf, hist.N,
-            hist.q, hist.meta, boot_substeps(dt), modal.dense_args(h, dense),
-            np.ascontiguousarray(force, dtype=float), max(1, int(hold)), system.Bd,
-            modal.force_args(h, dense))
+        extra = (np.ascontiguousarray(force, dtype=float), max(1, int(hold)), system.Bd,
+                 modal.force_args(h, dense))
+    st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride,
+                         mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
+                         modal.dense_args(h, dense), *extra)
     T = nsteps * dt
     hist.record(system, h, y, phase0 + omega * T + 0.5 * alpha * T * T, omega + alpha * T,
                 st == STATUS_OK)
@@ -962,5 +867,4 @@ def poincare(y, dt, omega, phase0, n_rev, n_skip, system, modal: ModalForm, sect
 
 
 __all__ = ['ModalForm', 'History', 'modal_form', 'adams_weights', 'integrate', 'poincare',
-           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_block_forced',
-           'exp_poincare_run']
+           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_poincare_run']
