@@ -20,7 +20,8 @@ from spindle_sim.core.flexible import kernels as kr
 from spindle_sim.core.flexible.exponential import (MF_B, MF_CG, MF_E, MF_KC, MF_LAM, MF_P,
                                                    MF_PG, MF_PGRAV, MF_SPEED, MF_W, MF_Y, MF_YT,
                                                    _adams, _boot_step, _dense, _forced_parts,
-                                                   _held, _nonlinear, _project, _rows, _state)
+                                                   _nonlinear, _project, _rows, _state)
+from spindle_sim.core.flexible.kernels import _held
 
 
 # spindle_sim/core/dynamics.py: _with_force

@@ -50,8 +50,8 @@ def _rk4(system, rest, force, duration, dt=1e-6):
     stride = int(round(DT / dt))
     n = int(round(duration / dt))
     out = np.empty((n // stride, len(y)))
-    st, _ = kr.rk4_block_forced(y, dt, n, 0.0, system.speed, 0.0, *system.kernel_args, out,
-                                stride, force, stride, system.Bd)
+    st, _ = kr.rk4_block(y, dt, n, 0.0, system.speed, 0.0, *system.kernel_args, out, stride,
+                         force, stride, system.Bd)
     assert st == 0
     return out
 

@@ -303,70 +303,6 @@ RESYNC = 4096     # steps between exact re-evaluations of the shaft angle
 CHECK = 64        # steps between divergence checks (a NaN propagates, so none is missed)
 
 
-@numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
-def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out, stride):
-    """Advance ``y_arr`` (in place) by ``nsteps`` RK4 steps.
-
-    The shaft angle is phase0 + omega t + alpha t^2 / 2 and the speed omega + alpha t (t from
-    the block start). Every ``stride``-th state after a step goes to ``out[k]`` (stride 0: none).
-    Returns (status, steps_done): status 0 ok, 1 NaN, 2 displacement beyond DIVERGENCE_LIMIT;
-    on failure ``y_arr`` keeps the last good checked state.
-    """
-    y = _tup(y_arr)
-    good = y
-    count = 0
-    k_out = 0
-    c0 = 1.0
-    s0 = 0.0
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
-    for i in range(nsteps):
-        t = i * dt
-        w0 = omega + alpha * t
-        if i % RESYNC == 0:
-            ph = phase0 + omega * t + 0.5 * alpha * t * t
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        if alpha != 0.0:
-            # exact increments of the angle to mid-step and to the end of the step
-            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
-            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
-        y, _ = _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt,
-                         alpha, dt, p, gc, hc, tab_l, tab_r)
-        c0 = c2
-        s0 = s2
-        if (i + 1) % CHECK == 0 or i + 1 == nsteps:
-            st = _status(y, p)
-            if st != STATUS_OK:
-                for j in range(NSTATE):
-                    y_arr[j] = good[j]
-                return st, i + 1
-            good = y
-        if stride > 0:
-            count += 1
-            if count == stride:
-                _store(out, k_out, y)
-                k_out += 1
-                count = 0
-    for j in range(NSTATE):
-        y_arr[j] = y[j]
-    return STATUS_OK, nsteps
-
-
-@numba.njit(nogil=True, cache=True)
-def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
-                    stride):
-    """:func:`rk4_block` (same arguments, same compiled steps, the same numbers bit for bit)
-    with the GIL released while it runs, so that other Python threads, e.g. a publisher, go on
-    alongside the integration."""
-    return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
-                     stride)
-
-
 # --- external force input ---------------------------------------------------------------------
 # ``force`` (rows, 4), N: (fx, fy) on the shaft at the front (left) and the rear (right) bearing,
 # reacted on that side's outer ring (an internal force pair of the bearing: a defect's load
@@ -397,11 +333,57 @@ def _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, gc, hc
     return _axpy(y, d, _axpy(_axpy(k1, 2.0, _axpy(k2, 1.0, k3)), 1.0, k4))
 
 
-@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def rk4_block_forced(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
-                     stride, force, hold):
-    """:func:`rk4_block` with the external bearing force pair ``force`` (rows, 4), each row
-    held for ``hold`` steps (see above); GIL released."""
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _step_angles(i, dt, phase0, omega, alpha, c0, s0, ch, sh, cf, sf):
+    """The shaft angle phase0 + omega t + alpha t^2 / 2 over step ``i`` of a block (t from the
+    block's start): from (c0, s0), its (cos, sin) at the step's start carried from the step
+    before (computed afresh every RESYNC steps), and the increments (ch, sh), (cf, sf) to the
+    step's middle and end (recomputed every step under a ramp). Returns the speed at the step's
+    start, the (cos, sin) at its start, middle and end, and the increments: (w0, c0, s0, c1, s1,
+    c2, s2, ch, sh, cf, sf). Shared by the RK4 kernels of both rotor models."""
+    t = i * dt
+    w0 = omega + alpha * t
+    if i % RESYNC == 0:
+        ph = phase0 + omega * t + 0.5 * alpha * t * t
+        c0 = math.cos(ph)
+        s0 = math.sin(ph)
+    if alpha != 0.0:
+        # exact increments of the angle to mid-step and to the end of the step
+        ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
+        cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
+    return (w0, c0, s0, c0 * ch - s0 * sh, s0 * ch + c0 * sh, c0 * cf - s0 * sf,
+            s0 * cf + c0 * sf, ch, sh, cf, sf)
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _hermite(row, sfrac, dt, y0, f0, y1, f1):
+    """row[j] = the cubic Hermite interpolant, at the fraction ``sfrac`` of a step ``dt``,
+    between the states ``y0``, ``y1`` at its ends with the derivatives ``f0``, ``f1`` (tuples or
+    arrays): the Poincare section of both rotor models and both integrators."""
+    s2_ = sfrac * sfrac
+    s3_ = s2_ * sfrac
+    h00 = 2 * s3_ - 3 * s2_ + 1
+    h10 = (s3_ - 2 * s2_ + sfrac) * dt
+    h01 = -2 * s3_ + 3 * s2_
+    h11 = (s3_ - s2_) * dt
+    for j in range(row.shape[0]):
+        row[j] = h00 * y0[j] + h10 * f0[j] + h01 * y1[j] + h11 * f1[j]
+
+
+@numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
+def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out, stride,
+              force=None, hold=1):
+    """Advance ``y_arr`` (in place) by ``nsteps`` RK4 steps.
+
+    The shaft angle is phase0 + omega t + alpha t^2 / 2 and the speed omega + alpha t (t from
+    the block start). Every ``stride``-th state after a step goes to ``out[k]`` (stride 0: none).
+    Returns (status, steps_done): status 0 ok, 1 NaN, 2 displacement beyond DIVERGENCE_LIMIT;
+    on failure ``y_arr`` keeps the last good checked state.
+
+    ``force`` (rows, 4): the external bearing force pair (see above), each row held for
+    ``hold`` steps. None (the default): numba compiles the kernel apart with its force branch
+    pruned, the unforced steps' arithmetic as it was before the input existed.
+    """
     y = _tup(y_arr)
     good = y
     count = 0
@@ -410,25 +392,19 @@ def rk4_block_forced(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, 
     s0 = 0.0
     ch, sh = _small_rotation(0.5 * omega * dt)
     cf, sf = _small_rotation(omega * dt)
-    rows = force.shape[0]
+    if force is not None:
+        rows = force.shape[0]
     for i in range(nsteps):
-        t = i * dt
-        w0 = omega + alpha * t
-        if i % RESYNC == 0:
-            ph = phase0 + omega * t + 0.5 * alpha * t * t
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        if alpha != 0.0:
-            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
-            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
-        r = min(i // hold, rows - 1)
-        y = _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt,
-                             w0 + alpha * dt, alpha, dt, p, gc, hc, tab_l, tab_r,
-                             force[r, 0], force[r, 1], force[r, 2], force[r, 3])
+        w0, c0, s0, c1, s1, c2, s2, ch, sh, cf, sf = _step_angles(i, dt, phase0, omega, alpha,
+                                                                  c0, s0, ch, sh, cf, sf)
+        if force is None:
+            y, _ = _rk4_step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt,
+                             w0 + alpha * dt, alpha, dt, p, gc, hc, tab_l, tab_r)
+        else:
+            r = min(i // hold, rows - 1)
+            y = _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt,
+                                 w0 + alpha * dt, alpha, dt, p, gc, hc, tab_l, tab_r,
+                                 force[r, 0], force[r, 1], force[r, 2], force[r, 3])
         c0 = c2
         s0 = s2
         if (i + 1) % CHECK == 0 or i + 1 == nsteps:
@@ -447,6 +423,16 @@ def rk4_block_forced(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, 
     for j in range(NSTATE):
         y_arr[j] = y[j]
     return STATUS_OK, nsteps
+
+
+@numba.njit(nogil=True, cache=True)
+def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                    stride, force=None, hold=1):
+    """:func:`rk4_block` (same arguments, same compiled steps, the same numbers bit for bit)
+    with the GIL released while it runs, so that other Python threads, e.g. a publisher, go on
+    alongside the integration."""
+    return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                     stride, force, hold)
 
 
 @numba.njit(cache=True, error_model='numpy', fastmath=FASTMATH)
@@ -475,13 +461,8 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
     rev = 0
     for i in range(total):
         t = i * dt
-        if i % RESYNC == 0:
-            c0 = math.cos(phase0 + omega * t)
-            s0 = math.sin(phase0 + omega * t)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
+        _, c0, s0, c1, s1, c2, s2, ch, sh, cf, sf = _step_angles(i, dt, phase0, omega, 0.0, c0,
+                                                                 s0, ch, sh, cf, sf)
         y_old = y
         y, f_old = _rk4_step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, dt, p, gc,
                              hc, tab_l, tab_r)
@@ -503,16 +484,8 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
         while rev < n_rev and (rev + 1) * period <= t_new:
             if rev >= n_skip:
                 f_new = rhs(y, c0, s0, omega, 0.0, p, gc, hc, tab_l, tab_r)
-                sfrac = ((rev + 1) * period - t) / dt
-                s2_ = sfrac * sfrac
-                s3_ = s2_ * sfrac
-                h00 = 2 * s3_ - 3 * s2_ + 1
-                h10 = (s3_ - 2 * s2_ + sfrac) * dt
-                h01 = -2 * s3_ + 3 * s2_
-                h11 = (s3_ - s2_) * dt
-                for j in range(NSTATE):
-                    section[rev - n_skip, j] = (h00 * y_old[j] + h10 * f_old[j] + h01 * y[j]
-                                                + h11 * f_new[j])
+                _hermite(section[rev - n_skip], ((rev + 1) * period - t) / dt, dt, y_old,
+                         f_old, y, f_new)
             rev += 1
         if rev >= n_rev:
             break
@@ -525,7 +498,6 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
         if extrema.shape[0] > 2:
             extrema[2, j] = sm[j] / count if count > 0 else math.nan
     return st, min(i + 1, total)
-
 
 # --- static equilibrium and linearisation ------------------------------------------------------
 def static_equilibrium(system: RotorSystem) -> np.ndarray:

@@ -89,8 +89,8 @@ class LumpedRotor(RotorModel):
     def integrate(self, y, dt, nsteps, phase0, omega, alpha, system, out, stride,
                   history=None, force=None):
         if force is not None and force.shape[0]:
-            return dyn.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha,
-                                        *system.kernel_args, out, stride, force, max(1, stride))
+            return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha,
+                                       *system.kernel_args, out, stride, force, max(1, stride))
         return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
                                    out, stride)
 

@@ -79,7 +79,7 @@ import numba
 import numpy as np
 
 from ..clearance import table_force
-from ..dynamics import FASTMATH, STATUS_OK, _small_rotation
+from ..dynamics import FASTMATH, STATUS_OK, _hermite, _small_rotation
 from . import kernels as kr
 
 ORDER = 4                     # steps in the history (4th order)
@@ -480,17 +480,6 @@ def _dense(q, E, B, cg, N, head, j, qd):
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def _held(bg, Bf, force, row, bgf):
-    """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
-    f0 = force[row, 0]
-    f1 = force[row, 1]
-    f2 = force[row, 2]
-    f3 = force[row, 3]
-    for j in range(bg.shape[0]):
-        bgf[j] = bg[j] + Bf[j, 0] * f0 + Bf[j, 1] * f1 + Bf[j, 2] * f2 + Bf[j, 3] * f3
-
-
-@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _forced_parts(force, o0, kd, hold, e1, C, fa):
     """fa[j] (2m): the held force's exact contribution to q from the step's start to its
     output step j + 1 (``ModalForm.force_args``), for the step whose first output step is
@@ -584,7 +573,7 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                 # states between taken as they come
                 for j in range(kd):
                     if force is not None:
-                        _held(bg, Bf, force, min((i * kd + j) // hold, rows - 1), load)
+                        kr._held(bg, Bf, force, min((i * kd + j) // hold, rows - 1), load)
                     _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT,
                                g, AGT, load, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
                     if j < kd - 1 and stride > 0:
@@ -752,16 +741,8 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
                     dq[m + k] = lam[k] * q[m + k] + lam[m + k] * q[k] + N[head, m + k] \
                         + pgrav[m + k]
                 _rows(dq, Y, 0, m2, f_new)
-                sfrac = ((rev + 1) * period - t) / dt
-                s2_ = sfrac * sfrac
-                s3_ = s2_ * sfrac
-                h00 = 2 * s3_ - 3 * s2_ + 1
-                h10 = (s3_ - 2 * s2_ + sfrac) * dt
-                h01 = -2 * s3_ + 3 * s2_
-                h11 = (s3_ - s2_) * dt
-                for j in range(m2):
-                    section[rev - n_skip, j] = (h00 * y_old[j] + h10 * f_old[j] + h01 * y[j]
-                                                + h11 * f_new[j])
+                _hermite(section[rev - n_skip], ((rev + 1) * period - t) / dt, dt, y_old,
+                         f_old, y, f_new)
             rev += 1
         if rev >= n_rev:
             break

@@ -23,14 +23,14 @@ import numba
 import numpy as np
 
 from ..clearance import table_force
-from ..dynamics import DIVERGENCE_LIMIT, FASTMATH, STATUS_BOUND, STATUS_NAN, STATUS_OK, \
-    _small_rotation
+# CHECK (steps between divergence checks) and RESYNC (between exact re-evaluations of the shaft
+# angle, here in _step_angles; the exponential kernels read kr.RESYNC) are the lumped kernels'
+from ..dynamics import (CHECK, DIVERGENCE_LIMIT, FASTMATH, RESYNC, STATUS_BOUND,  # noqa: F401
+                        STATUS_NAN, STATUS_OK, _hermite, _small_rotation, _step_angles)
 
 P_NAMES = ('unbalance', 'cs_L', 'cs2_L', 'ihs_L', 'smax_L', 'cs_R', 'cs2_R', 'ihs_R', 'smax_R')
 (I_UNBALANCE, I_CS_L, I_CS2_L, I_IHS_L, I_SMAX_L, I_CS_R, I_CS2_R, I_IHS_R,
  I_SMAX_R) = range(len(P_NAMES))
-CHECK = 64        # steps between divergence checks
-RESYNC = 4096     # steps between exact re-evaluations of the shaft angle
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
@@ -121,12 +121,28 @@ def _status(y, p, n):
     return STATUS_OK
 
 
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _held(bg, Bf, force, row, bgf):
+    """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
+    f0 = force[row, 0]
+    f1 = force[row, 1]
+    f2 = force[row, 2]
+    f3 = force[row, 3]
+    for j in range(bg.shape[0]):
+        bgf[j] = bg[j] + Bf[j, 0] * f0 + Bf[j, 1] * f1 + Bf[j, 2] * f2 + Bf[j, 3] * f3
+
+
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r, out,
-              stride):
+              stride, force=None, hold=1, Bd=None):
     """Advance ``y`` in place by ``nsteps`` RK4 steps (the lumped kernel's contract: the
     shaft angle phase0 + omega t + alpha t^2 / 2, every ``stride``-th state into ``out``;
-    returns (status, steps done); on failure ``y`` keeps the last good checked state)."""
+    returns (status, steps done); on failure ``y`` keeps the last good checked state).
+
+    ``force`` (rows, 4), ``hold``: the external bearing force pair (``..dynamics`` explains
+    them); ``Bd`` (n, 4) maps it to accelerations, so each row only shifts the constant term
+    ``bg`` for its steps (the force is linear and held). None (the default): numba compiles the
+    kernel apart with its force branch pruned, the unforced steps as before the input existed."""
     m = y.shape[0]
     n = m // 2
     k1 = np.empty(m)
@@ -135,6 +151,11 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     k4 = np.empty(m)
     tmp = np.empty(m)
     acc = np.empty(n)
+    load = bg                           # the constant term of the steps
+    if force is not None:
+        load = bg.copy()                # bg + Bd f of the held row
+        rows = force.shape[0]
+        row = -1
     AT, g = _operator(AKCT, AGT, omega, alpha)
     good = y.copy()
     count = 0
@@ -144,85 +165,15 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     ch, sh = _small_rotation(0.5 * omega * dt)
     cf, sf = _small_rotation(omega * dt)
     for i in range(nsteps):
-        t = i * dt
-        w0 = omega + alpha * t
-        if i % RESYNC == 0:
-            ph = phase0 + omega * t + 0.5 * alpha * t * t
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        if alpha != 0.0:
-            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
-            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
+        if force is not None:
+            r = min(i // hold, rows - 1)
+            if r != row:
+                row = r
+                _held(bg, Bd, force, r, load)
+        w0, c0, s0, c1, s1, c2, s2, ch, sh, cf, sf = _step_angles(i, dt, phase0, omega, alpha,
+                                                                  c0, s0, ch, sh, cf, sf)
         _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, g,
-              dt, p, AT, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-        c0 = c2
-        s0 = s2
-        if (i + 1) % CHECK == 0 or i + 1 == nsteps:
-            st = _status(y, p, n)
-            if st != STATUS_OK:
-                y[:] = good
-                return st, i + 1
-            good[:] = y
-        if stride > 0:
-            count += 1
-            if count == stride:
-                out[k_out, :] = y
-                k_out += 1
-                count = 0
-    return STATUS_OK, nsteps
-
-
-@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
-                     out, stride, force, hold, Bd):
-    """:func:`rk4_block` with the external bearing force pair (``..dynamics`` explains
-    ``force`` (rows, 4) and ``hold``): ``Bd`` (n, 4) maps it to accelerations, so each row only
-    shifts the constant term ``bg`` for its steps (the force is linear and held)."""
-    m = y.shape[0]
-    n = m // 2
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    tmp = np.empty(m)
-    acc = np.empty(n)
-    bgf = bg.copy()
-    AT, g = _operator(AKCT, AGT, omega, alpha)
-    good = y.copy()
-    count = 0
-    k_out = 0
-    c0 = 1.0
-    s0 = 0.0
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
-    rows = force.shape[0]
-    row = -1
-    for i in range(nsteps):
-        t = i * dt
-        w0 = omega + alpha * t
-        r = min(i // hold, rows - 1)
-        if r != row:
-            row = r
-            for j in range(n):
-                bgf[j] = (bg[j] + Bd[j, 0] * force[r, 0] + Bd[j, 1] * force[r, 1]
-                          + Bd[j, 2] * force[r, 2] + Bd[j, 3] * force[r, 3])
-        if i % RESYNC == 0:
-            ph = phase0 + omega * t + 0.5 * alpha * t * t
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        if alpha != 0.0:
-            ch, sh = _small_rotation(0.5 * w0 * dt + 0.125 * alpha * dt * dt)
-            cf, sf = _small_rotation(w0 * dt + 0.5 * alpha * dt * dt)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
-        _step(y, c0, s0, c1, s1, c2, s2, w0, w0 + 0.5 * alpha * dt, w0 + alpha * dt, alpha, g,
-              dt, p, AT, AGT, bgf, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+              dt, p, AT, AGT, load, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
         c0 = c2
         s0 = s2
         if (i + 1) % CHECK == 0 or i + 1 == nsteps:
@@ -273,13 +224,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
     i = 0
     for i in range(total):
         t = i * dt
-        if i % RESYNC == 0:
-            c0 = math.cos(phase0 + omega * t)
-            s0 = math.sin(phase0 + omega * t)
-        c1 = c0 * ch - s0 * sh
-        s1 = s0 * ch + c0 * sh
-        c2 = c0 * cf - s0 * sf
-        s2 = s0 * cf + c0 * sf
+        _, c0, s0, c1, s1, c2, s2, ch, sh, cf, sf = _step_angles(i, dt, phase0, omega, 0.0, c0,
+                                                                 s0, ch, sh, cf, sf)
         y_old[:] = y
         _step(y, c0, s0, c1, s1, c2, s2, omega, omega, omega, 0.0, g, dt, p, AT, AGT, bg, Bu, Bb,
               tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
@@ -301,16 +247,8 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
             if rev >= n_skip:
                 _rhs(y, c0, s0, omega, 0.0, 0.0, p, AT, AGT, bg, Bu, Bb, tab_l, tab_r, acc,
                      f_new)
-                sfrac = ((rev + 1) * period - t) / dt
-                s2_ = sfrac * sfrac
-                s3_ = s2_ * sfrac
-                h00 = 2 * s3_ - 3 * s2_ + 1
-                h10 = (s3_ - 2 * s2_ + sfrac) * dt
-                h01 = -2 * s3_ + 3 * s2_
-                h11 = (s3_ - s2_) * dt
-                for j in range(m):
-                    section[rev - n_skip, j] = (h00 * y_old[j] + h10 * f_old[j] + h01 * y[j]
-                                                + h11 * f_new[j])
+                _hermite(section[rev - n_skip], ((rev + 1) * period - t) / dt, dt, y_old, f_old,
+                         y, f_new)
             rev += 1
         if rev >= n_rev:
             break
@@ -318,7 +256,6 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
         for j in range(n):
             extrema[2, j] = sm[j] / count if count > 0 else math.nan
     return _status(y, p, n), min(i + 1, total)
-
 
 def rhs_at(y, phase, omega, alpha, system) -> np.ndarray:
     """The compiled right-hand side at shaft angle ``phase`` (for tests)."""

@@ -113,7 +113,7 @@ class FlexSystem:
     n_corrections: int = 0        # static-correction vectors
     # (n, 4) the bearing force pair (front x, y, rear x, y: +f on the shaft at the side's bearing
     # rows, -f on its outer ring) as accelerations: the external force input of
-    # kernels.rk4_block_forced (the rows' forces are in the span of the ring static modes Psi)
+    # kernels.rk4_block (the rows' forces are in the span of the ring static modes Psi)
     Bd: np.ndarray | None = None
     # the exponential integrator's modal form (:func:`.exponential.modal_form`) about the rest
     # state, made by FlexibleRotor.prepare; None: not made yet; a str: refused (why), RK4 runs
@@ -627,8 +627,8 @@ class FlexibleRotor(RotorModel):
                                   self.modal(system), out, stride, history, k, force,
                                   max(1, stride))
         if force is not None:
-            return kr.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
-                                       out, stride, force, max(1, stride), system.Bd)
+            return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
+                                stride, force, max(1, stride), system.Bd)
         return kr.rk4_block(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args, out,
                             stride)
 
