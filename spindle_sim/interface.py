@@ -54,6 +54,21 @@ class Topic:
 
 SYSTEM_DEFAULT_DEPTH = 10      # rmw's system default profile: reliable, keep last 10
 
+
+def _spectrum(axis: str, plots: str) -> Topic:
+    """vibrometer/spectrum/<axis>: the amplitude spectrum of one direction, SI."""
+    return Topic(f'spectrum_{axis}', f'vibrometer/spectrum/{axis}',
+                 'geometry_msgs/msg/PolygonStamped', Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
+                 f'polygon.points[k]: x = frequency in Hz, y = amplitude in m ({axis} direction), '
+                 'z = 0', plots)
+
+
+def _harmonic(key: str, units: str, plots: str) -> Topic:
+    """vibrometer/harmonics/<key>: one fit of a harmonic (1X, 2X) of the measured x, y."""
+    return Topic(key, f'vibrometer/harmonics/{key}', 'geometry_msgs/msg/Vector3Stamped',
+                 Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)', units, plots)
+
+
 TOPICS = (
     Topic('displacement', 'vibrometer/displacement', 'sensor_msgs/msg/PointCloud2',
           Qos(SYSTEM_DEFAULT_DEPTH), 'publish_rate_hz blocks of sample_rate_hz / publish_rate_hz '
@@ -66,28 +81,16 @@ TOPICS = (
           Qos(100), 'wideband_rate_hz (4 kHz), one sample per message, evenly paced',
           'vector.x, vector.y in m, z = 0; flat to 0.4 x wideband_rate_hz (1.6 kHz: 4X at '
           '24000 rpm)', 'Foxglove / PlotJuggler: .vector.x, .vector.y against header.stamp'),
-    Topic('spectrum_x', 'vibrometer/spectrum/x', 'geometry_msgs/msg/PolygonStamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
-          'polygon.points[k]: x = frequency in Hz, y = amplitude in m (x direction), z = 0',
-          'Foxglove Plot, x axis "path (current)": .polygon.points[:].x against [:].y'),
-    Topic('spectrum_y', 'vibrometer/spectrum/y', 'geometry_msgs/msg/PolygonStamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz',
-          'polygon.points[k]: x = frequency in Hz, y = amplitude in m (y direction), z = 0',
-          'as vibrometer/spectrum/x'),
-    Topic('amplitude_1x', 'vibrometer/harmonics/amplitude_1x', 'geometry_msgs/msg/Vector3Stamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
-          '1X amplitude of the measured x, y in m (fit over the last second), z = 0',
-          'Foxglove / PlotJuggler: .vector.x, .vector.y'),
-    Topic('phase_1x', 'vibrometer/harmonics/phase_1x', 'geometry_msgs/msg/Vector3Stamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
-          '1X phase of x, y in rad: x = a + A cos(theta - phase), theta the shaft angle',
-          'Foxglove / PlotJuggler: .vector.x, .vector.y'),
-    Topic('amplitude_2x', 'vibrometer/harmonics/amplitude_2x', 'geometry_msgs/msg/Vector3Stamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
-          '2X amplitude of the measured x, y in m, z = 0', 'as amplitude_1x'),
-    Topic('phase_2x', 'vibrometer/harmonics/phase_2x', 'geometry_msgs/msg/Vector3Stamped',
-          Qos(SYSTEM_DEFAULT_DEPTH), 'spectrum_rate_hz (while not ramping)',
-          '2X phase of x, y in rad (A cos(2 theta - phase))', 'as phase_1x'),
+    _spectrum('x', 'Foxglove Plot, x axis "path (current)": .polygon.points[:].x against [:].y'),
+    _spectrum('y', 'as vibrometer/spectrum/x'),
+    _harmonic('amplitude_1x',
+              '1X amplitude of the measured x, y in m (fit over the last second), z = 0',
+              'Foxglove / PlotJuggler: .vector.x, .vector.y'),
+    _harmonic('phase_1x',
+              '1X phase of x, y in rad: x = a + A cos(theta - phase), theta the shaft angle',
+              'Foxglove / PlotJuggler: .vector.x, .vector.y'),
+    _harmonic('amplitude_2x', '2X amplitude of the measured x, y in m, z = 0', 'as amplitude_1x'),
+    _harmonic('phase_2x', '2X phase of x, y in rad (A cos(2 theta - phase))', 'as phase_1x'),
     Topic('state', 'spindle/state', 'sensor_msgs/msg/JointState', Qos(SYSTEM_DEFAULT_DEPTH),
           'once per block (publish_rate_hz)',
           'joints spindle (position: shaft angle in rad, wrapped to [0, 2 pi); velocity: speed '

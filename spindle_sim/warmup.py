@@ -10,7 +10,9 @@ node's first start reaches its first block in seconds:
   ``simulate`` (the RK4 block of the CLI's ``simulate``, ``spectrum``, ``orbit``);
 * the engine (:mod:`spindle_sim.engine`), which the node, ``spindle-sim simulate`` and
   ``simulate --out`` all run: a recording, an analysis and a speed ramp with retunes;
-* the kernels with the external force input of bearing defects (both rotor models);
+* the kernels with the external force input of bearing defects (both rotor models): the same
+  kernels as without it (``force`` an optional argument), which numba compiles once for
+  ``force=None`` (the runs above) and once for a force array (a defect; here);
 * the sweeps (``analysis.sweep``/``dynamics.run_cases``: ``bifurcation``, ``fitmap``,
   ``poincare``) and the fit-design 1X tails;
 * the flexible rotor's kernels outside the engine: its Poincare runs (``fig22``, ``calibrate``,
@@ -67,9 +69,9 @@ def warm_engine(model) -> None:
 
 
 def warm_defects(model, op) -> None:
-    """The kernels with the external force input (a bearing defect of a scenario), both
+    """The kernels' specialisation for a force array (a bearing defect of a scenario), both
     rotor models, the flexible one with both integrators: otherwise the first defect of a
-    running node would compile them."""
+    running node would compile it (the unforced runs compiled the one for None)."""
     import numpy as np
 
     from .core.rotor import rotor_model

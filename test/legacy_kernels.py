@@ -4,8 +4,9 @@ into one kernel each (a verbatim copy, kept only for the tests): test_kernel_equ
 them against today's kernels and requires the same numbers bit for bit.
 
 Each function is the old one under a prefixed name (``lumped_`` for ``core/dynamics.py``,
-``flex_`` for ``core/flexible/kernels.py``); the helpers they call are today's (unchanged by the
-fold), so the comparison is of the kernels' structure, which is what the fold changed.
+``flex_`` for ``core/flexible/kernels.py``), with the old copies of the helpers the fold
+rewrote (``_adams``, ``_dense``, ``_with_force``, ``_rk4_step_forced``); the other helpers are
+today's, unchanged by the fold.
 """
 
 import math
@@ -19,9 +20,64 @@ from spindle_sim.core.dynamics import (CHECK, FASTMATH, I_INV_M_BL, I_INV_M_BR, 
 from spindle_sim.core.flexible import kernels as kr
 from spindle_sim.core.flexible.exponential import (MF_B, MF_CG, MF_E, MF_KC, MF_LAM, MF_P,
                                                    MF_PG, MF_PGRAV, MF_SPEED, MF_W, MF_Y, MF_YT,
-                                                   _adams, _boot_step, _dense, _forced_parts,
-                                                   _nonlinear, _project, _rows, _state)
+                                                   _boot_step, _forced_parts, _nonlinear,
+                                                   _project, _rows, _state)
 from spindle_sim.core.flexible.kernels import _held
+
+
+# spindle_sim/core/flexible/exponential.py: _adams
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _adams(q, E, B, cg, N, head):
+    """One exponential Adams step of q; history row ``head`` holds N at the step's start."""
+    m = q.shape[0] // 2
+    h1 = (head + 3) % 4
+    h2 = (head + 2) % 4
+    h3 = (head + 1) % 4
+    for k in range(m):
+        a = q[k]
+        b = q[m + k]
+        xr = E[k] * a - E[m + k] * b + cg[k]
+        xi = E[k] * b + E[m + k] * a + cg[m + k]
+        nr = N[head, k]
+        ni = N[head, m + k]
+        xr += B[0, k] * nr - B[0, m + k] * ni
+        xi += B[0, k] * ni + B[0, m + k] * nr
+        nr = N[h1, k]
+        ni = N[h1, m + k]
+        xr += B[1, k] * nr - B[1, m + k] * ni
+        xi += B[1, k] * ni + B[1, m + k] * nr
+        nr = N[h2, k]
+        ni = N[h2, m + k]
+        xr += B[2, k] * nr - B[2, m + k] * ni
+        xi += B[2, k] * ni + B[2, m + k] * nr
+        nr = N[h3, k]
+        ni = N[h3, m + k]
+        xr += B[3, k] * nr - B[3, m + k] * ni
+        xi += B[3, k] * ni + B[3, m + k] * nr
+        q[k] = xr
+        q[m + k] = xi
+
+
+# spindle_sim/core/flexible/exponential.py: _dense
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _dense(q, E, B, cg, N, head, j, qd):
+    """The dense output theta = (j + 1) / k of the coming step into ``qd`` (as _adams)."""
+    m = q.shape[0] // 2
+    h1 = (head + 3) % 4
+    h2 = (head + 2) % 4
+    h3 = (head + 1) % 4
+    for k in range(m):
+        a = q[k]
+        b = q[m + k]
+        xr = E[j, k] * a - E[j, m + k] * b + cg[j, k]
+        xi = E[j, k] * b + E[j, m + k] * a + cg[j, m + k]
+        for r, hh in ((0, head), (1, h1), (2, h2), (3, h3)):
+            nr = N[hh, k]
+            ni = N[hh, m + k]
+            xr += B[j, r, k] * nr - B[j, r, m + k] * ni
+            xi += B[j, r, k] * ni + B[j, r, m + k] * nr
+        qd[k] = xr
+        qd[m + k] = xi
 
 
 # spindle_sim/core/dynamics.py: _with_force

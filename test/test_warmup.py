@@ -47,6 +47,12 @@ after = signatures()
 assert len(after) >= 9, sorted(after)
 missing = sorted(k for k, s in after.items() if not s and k not in UNUSED)
 assert not missing, f'not warmed: {missing}'
+# the kernels with an optional force: compiled for None (no defect) and for a force array
+for name, arg in (('spindle_sim.core.dynamics.rk4_block_nogil', 13),
+                  ('spindle_sim.core.flexible.kernels.rk4_block', 16),
+                  ('spindle_sim.core.flexible.exponential.exp_block', 22)):
+    kinds = {str(s[arg]).split('(')[0] for s in kernels()[name].signatures}
+    assert 'array' in kinds and kinds & {'none', 'omitted'}, (name, kinds)
 
 # the real paths
 from spindle_sim import cli

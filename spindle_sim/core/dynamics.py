@@ -334,6 +334,16 @@ def _rk4_step_forced(y, c0, s0, c1, s1, c2, s2, w0, w1, w2, alpha, dt, p, gc, hc
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _start_angles(omega, dt):
+    """(c0, s0, ch, sh, cf, sf) at a block's start, for :func:`_step_angles`: the shaft angle's
+    (cos, sin) before the first re-sync, and its increments over half a step and a step at the
+    speed ``omega``."""
+    ch, sh = _small_rotation(0.5 * omega * dt)
+    cf, sf = _small_rotation(omega * dt)
+    return 1.0, 0.0, ch, sh, cf, sf
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _step_angles(i, dt, phase0, omega, alpha, c0, s0, ch, sh, cf, sf):
     """The shaft angle phase0 + omega t + alpha t^2 / 2 over step ``i`` of a block (t from the
     block's start): from (c0, s0), its (cos, sin) at the step's start carried from the step
@@ -388,10 +398,7 @@ def rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, 
     good = y
     count = 0
     k_out = 0
-    c0 = 1.0
-    s0 = 0.0
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
+    c0, s0, ch, sh, cf, sf = _start_angles(omega, dt)
     if force is not None:
         rows = force.shape[0]
     for i in range(nsteps):
@@ -454,10 +461,7 @@ def poincare_run(y_arr, dt, omega, phase0, n_rev, n_skip, p, gc, hc, tab_l, tab_
     hi = (-inf, -inf, -inf, -inf, -inf, -inf)
     sm = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     count = 0
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
-    c0 = 1.0
-    s0 = 0.0
+    c0, s0, ch, sh, cf, sf = _start_angles(omega, dt)
     rev = 0
     for i in range(total):
         t = i * dt
@@ -703,6 +707,17 @@ def fill_tables(p, gc, hc, tab_l, tab_r):
     fill_table(p[I_CS_R], p[I_HS_R], p[I_K], p[I_N], gc, hc, p[I_N_BEARINGS], series, tab_r)
 
 
+@numba.njit(cache=True, inline='always')
+def _case(params, cells, gc, hc, y0, i):
+    """Case ``i`` of a parallel run: its packed system, its own bore-force tables (filled on
+    the thread) and a copy of its start state: (p, tab_l, tab_r, y)."""
+    p = params[i]
+    tab_l = np.empty((cells[i, 0], 4))
+    tab_r = np.empty((cells[i, 1], 4))
+    fill_tables(p, gc, hc, tab_l, tab_r)
+    return p, tab_l, tab_r, y0[i].copy()
+
+
 @numba.njit(cache=True, parallel=True)
 def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, hc, sections,
                     extrema, status, steps):
@@ -713,11 +728,7 @@ def _poincare_cases(groups, params, cells, y0, dts, omegas, n_rev, n_skip, gc, h
             i = groups[g, m]
             if i < 0:
                 break
-            p = params[i]
-            tab_l = np.empty((cells[i, 0], 4))
-            tab_r = np.empty((cells[i, 1], 4))
-            fill_tables(p, gc, hc, tab_l, tab_r)
-            y = y0[i].copy()
+            p, tab_l, tab_r, y = _case(params, cells, gc, hc, y0, i)
             st, done = poincare_run(y, dts[i], omegas[i], 0.0, n_rev, n_skip, p, gc, hc, tab_l,
                                     tab_r, sections[i], extrema[i])
             status[i] = st
@@ -734,11 +745,7 @@ def _tail_cases(params, cells, y0, dt, omegas, nsteps, strides, gc, hc, out, sta
     for i in numba.prange(params.shape[0]):
         if nsteps[i] == 0:
             continue
-        p = params[i]
-        tab_l = np.empty((cells[i, 0], 4))
-        tab_r = np.empty((cells[i, 1], 4))
-        fill_tables(p, gc, hc, tab_l, tab_r)
-        y = y0[i].copy()
+        p, tab_l, tab_r, y = _case(params, cells, gc, hc, y0, i)
         st, done = rk4_block(y, dt, nsteps[i], 0.0, omegas[i], 0.0, p, gc, hc, tab_l,
                              tab_r, out[i], strides[i])
         status[i] = st

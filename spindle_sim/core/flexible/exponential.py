@@ -407,34 +407,40 @@ def _project(y, W, q):
             q[k] += W[j, k] * yj
 
 
+@numba.njit(cache=True, inline='always')
+def _history_rows(head):
+    """The rows of N's history at the step's start (``head``) and one, two, three steps back."""
+    return head, (head + 3) % 4, (head + 2) % 4, (head + 1) % 4
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _linear_part(q, E, cg, k, m):
+    """(real, imaginary) of E_k q_k + cg_k, mode k of m: the linear part and gravity."""
+    a = q[k]
+    b = q[m + k]
+    return E[k] * a - E[m + k] * b + cg[k], E[k] * b + E[m + k] * a + cg[m + k]
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _history_term(xr, xi, B, r, N, hh, k, m):
+    """(xr, xi) plus B_r,k N_hh,k, mode k of m: one history row's term of the cubic."""
+    nr = N[hh, k]
+    ni = N[hh, m + k]
+    return xr + (B[r, k] * nr - B[r, m + k] * ni), xi + (B[r, k] * ni + B[r, m + k] * nr)
+
+
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _adams(q, E, B, cg, N, head):
-    """One exponential Adams step of q; history row ``head`` holds N at the step's start."""
+    """One exponential Adams step of q; history row ``head`` holds N at the step's start
+    (the four rows' terms written out: the hot loop)."""
     m = q.shape[0] // 2
-    h1 = (head + 3) % 4
-    h2 = (head + 2) % 4
-    h3 = (head + 1) % 4
+    h0, h1, h2, h3 = _history_rows(head)
     for k in range(m):
-        a = q[k]
-        b = q[m + k]
-        xr = E[k] * a - E[m + k] * b + cg[k]
-        xi = E[k] * b + E[m + k] * a + cg[m + k]
-        nr = N[head, k]
-        ni = N[head, m + k]
-        xr += B[0, k] * nr - B[0, m + k] * ni
-        xi += B[0, k] * ni + B[0, m + k] * nr
-        nr = N[h1, k]
-        ni = N[h1, m + k]
-        xr += B[1, k] * nr - B[1, m + k] * ni
-        xi += B[1, k] * ni + B[1, m + k] * nr
-        nr = N[h2, k]
-        ni = N[h2, m + k]
-        xr += B[2, k] * nr - B[2, m + k] * ni
-        xi += B[2, k] * ni + B[2, m + k] * nr
-        nr = N[h3, k]
-        ni = N[h3, m + k]
-        xr += B[3, k] * nr - B[3, m + k] * ni
-        xi += B[3, k] * ni + B[3, m + k] * nr
+        xr, xi = _linear_part(q, E, cg, k, m)
+        xr, xi = _history_term(xr, xi, B, 0, N, h0, k, m)
+        xr, xi = _history_term(xr, xi, B, 1, N, h1, k, m)
+        xr, xi = _history_term(xr, xi, B, 2, N, h2, k, m)
+        xr, xi = _history_term(xr, xi, B, 3, N, h3, k, m)
         q[k] = xr
         q[m + k] = xi
 
@@ -537,12 +543,7 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     r = n - 4
     mq = q.shape[0]
     u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
+    k1, k2, k3, k4, tmp, acc = kr._work(m2)
     load = bg                           # the RK4 steps' constant load
     if force is not None:
         e1, C = fargs
@@ -667,20 +668,12 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
     q_old = np.empty(mm)
     dq = np.empty(mm)
     u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
+    k1, k2, k3, k4, tmp, acc = kr._work(m2)
     y_old = np.empty(m2)
     f_old = np.empty(m2)
     f_new = np.empty(m2)
     AT, g = kr._operator(AKCT, AGT, omega, 0.0)
-    for j in range(n):
-        extrema[0, j] = math.inf
-        extrema[1, j] = -math.inf
-    sm = np.zeros(n)
+    sm = kr._extrema_start(extrema, n)
     count = 0
     period = 2.0 * math.pi / omega
     total = int(math.ceil(n_rev * period / dt)) + 1
@@ -722,10 +715,7 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
             if st != STATUS_OK:
                 return st, i + 1
         if rev >= n_skip:
-            for j in range(n):
-                extrema[0, j] = min(extrema[0, j], y[j])
-                extrema[1, j] = max(extrema[1, j], y[j])
-                sm[j] += y[j]
+            kr._extrema_add(extrema, sm, y, n)
             count += 1
         while rev < n_rev and (rev + 1) * period <= t1:
             if rev >= n_skip:
@@ -746,9 +736,7 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
             rev += 1
         if rev >= n_rev:
             break
-    if extrema.shape[0] > 2:
-        for j in range(n):
-            extrema[2, j] = sm[j] / count if count > 0 else math.nan
+    kr._extrema_mean(extrema, sm, count, n)
     return kr._status(y, p, n), min(i + 1, total)
 
 

@@ -26,7 +26,8 @@ from ..clearance import table_force
 # CHECK (steps between divergence checks) and RESYNC (between exact re-evaluations of the shaft
 # angle, here in _step_angles; the exponential kernels read kr.RESYNC) are the lumped kernels'
 from ..dynamics import (CHECK, DIVERGENCE_LIMIT, FASTMATH, RESYNC, STATUS_BOUND,  # noqa: F401
-                        STATUS_NAN, STATUS_OK, _hermite, _small_rotation, _step_angles)
+                        STATUS_NAN, STATUS_OK, _hermite, _small_rotation, _start_angles,
+                        _step_angles)
 
 P_NAMES = ('unbalance', 'cs_L', 'cs2_L', 'ihs_L', 'smax_L', 'cs_R', 'cs2_R', 'ihs_R', 'smax_R')
 (I_UNBALANCE, I_CS_L, I_CS2_L, I_IHS_L, I_SMAX_L, I_CS_R, I_CS2_R, I_IHS_R,
@@ -121,6 +122,38 @@ def _status(y, p, n):
     return STATUS_OK
 
 
+@numba.njit(cache=True, inline='always')
+def _work(m):
+    """The work arrays of the RK4 stages for a state of ``m``: (k1, k2, k3, k4, tmp, acc)."""
+    return np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m // 2)
+
+
+@numba.njit(cache=True, inline='always')
+def _extrema_start(extrema, n):
+    """Min / max rows of ``extrema`` ready for :func:`_extrema_add`; returns the running sums."""
+    for j in range(n):
+        extrema[0, j] = math.inf
+        extrema[1, j] = -math.inf
+    return np.zeros(n)
+
+
+@numba.njit(cache=True, inline='always')
+def _extrema_add(extrema, sm, y, n):
+    """The positions y[:n] into the running min, max (``extrema`` rows 0, 1) and sums ``sm``."""
+    for j in range(n):
+        extrema[0, j] = min(extrema[0, j], y[j])
+        extrema[1, j] = max(extrema[1, j], y[j])
+        sm[j] += y[j]
+
+
+@numba.njit(cache=True, inline='always')
+def _extrema_mean(extrema, sm, count, n):
+    """The mean of each position over ``count`` samples into the third row, when it has one."""
+    if extrema.shape[0] > 2:
+        for j in range(n):
+            extrema[2, j] = sm[j] / count if count > 0 else math.nan
+
+
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _held(bg, Bf, force, row, bgf):
     """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
@@ -145,12 +178,7 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     kernel apart with its force branch pruned, the unforced steps as before the input existed."""
     m = y.shape[0]
     n = m // 2
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    tmp = np.empty(m)
-    acc = np.empty(n)
+    k1, k2, k3, k4, tmp, acc = _work(m)
     load = bg                           # the constant term of the steps
     if force is not None:
         load = bg.copy()                # bg + Bd f of the held row
@@ -160,10 +188,7 @@ def rk4_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     good = y.copy()
     count = 0
     k_out = 0
-    c0 = 1.0
-    s0 = 0.0
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
+    c0, s0, ch, sh, cf, sf = _start_angles(omega, dt)
     for i in range(nsteps):
         if force is not None:
             r = min(i // hold, rows - 1)
@@ -199,27 +224,16 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
     when it has a third row the mean of each over the same samples (the motion is the same)."""
     m = y.shape[0]
     n = m // 2
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    tmp = np.empty(m)
+    k1, k2, k3, k4, tmp, acc = _work(m)
     y_old = np.empty(m)
     f_old = np.empty(m)
     f_new = np.empty(m)
-    acc = np.empty(n)
     AT, g = _operator(AKCT, AGT, omega, 0.0)
-    for j in range(n):
-        extrema[0, j] = math.inf
-        extrema[1, j] = -math.inf
-    sm = np.zeros(n)
+    sm = _extrema_start(extrema, n)
     count = 0
     period = 2.0 * math.pi / omega
     total = int(math.ceil(n_rev * period / dt)) + 1
-    ch, sh = _small_rotation(0.5 * omega * dt)
-    cf, sf = _small_rotation(omega * dt)
-    c0 = 1.0
-    s0 = 0.0
+    c0, s0, ch, sh, cf, sf = _start_angles(omega, dt)
     rev = 0
     i = 0
     for i in range(total):
@@ -237,10 +251,7 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
             if st != STATUS_OK:
                 return st, i + 1
         if rev >= n_skip:
-            for j in range(n):
-                extrema[0, j] = min(extrema[0, j], y[j])
-                extrema[1, j] = max(extrema[1, j], y[j])
-                sm[j] += y[j]
+            _extrema_add(extrema, sm, y, n)
             count += 1
         t_new = t + dt
         while rev < n_rev and (rev + 1) * period <= t_new:
@@ -252,9 +263,7 @@ def poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, Bb, 
             rev += 1
         if rev >= n_rev:
             break
-    if extrema.shape[0] > 2:
-        for j in range(n):
-            extrema[2, j] = sm[j] / count if count > 0 else math.nan
+    _extrema_mean(extrema, sm, count, n)
     return _status(y, p, n), min(i + 1, total)
 
 def rhs_at(y, phase, omega, alpha, system) -> np.ndarray:
