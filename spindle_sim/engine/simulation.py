@@ -395,7 +395,7 @@ class Simulation:
         1 kHz stream, 12 of the 4 kHz one), never in a burst: a default-QoS subscriber (keep
         last 10) keeps every sample. (One wake-up per millisecond, not per sample: under load
         every wake-up waits for the CPU and the GIL, which per sample would never catch up.)"""
-        q, cv = self._dec_queue, self._dec_cv
+        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
         while not self._stop.is_set():
             with cv:
                 if not q:
@@ -428,8 +428,16 @@ class Simulation:
                     per[key] = per.get(key, 0) + 1
                     group.append(q.popleft())
                 cv.notify()
-            if not self._send_decimated(group):
-                return
+            try:
+                for ready, k, x, y, key in group:
+                    t = ns(k)
+                    self.sink.write(key, self.v3(t, x, y), ns(ready))
+            except Exception as exc:
+                if self._sink_failed(exc):
+                    return
+                raise
+            with self._lock:
+                self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
             if rtf > 0:
                 time.sleep(DEC_PAUSE_S)
         self._drain_decimated()
@@ -438,7 +446,7 @@ class Simulation:
         """At the stop: what is queued of the samples already published goes out (a recording
         then holds the decimated stream up to its last published sample, however far the
         decimated thread was behind)."""
-        q, cv = self._dec_queue, self._dec_cv
+        q, cv, ns = self._dec_queue, self._dec_cv, self.clock.ns
         self._published_all.wait(DRAIN_WAIT_S)
         with self._lock:
             last = self.stats['published_index']
@@ -446,22 +454,15 @@ class Simulation:
             group = []
             while q and q[0][0] <= last:
                 group.append(q.popleft())
-        self._send_decimated(group)
-
-    def _send_decimated(self, group) -> bool:
-        """Write a group of queued (ready, index, x, y, key) samples and count the decimated
-        ones; False when the sink failed (the decimated thread then ends)."""
-        ns = self.clock.ns
         try:
             for ready, k, x, y, key in group:
                 self.sink.write(key, self.v3(ns(k), x, y), ns(ready))
         except Exception as exc:
             if self._sink_failed(exc):
-                return False
+                return
             raise
         with self._lock:
             self.stats['decimated'] += sum(1 for g in group if g[4] == 'decimated')
-        return True
 
     def _write_events(self, events) -> None:
         """Each scenario action that took effect at this chunk's start, stamped with its
