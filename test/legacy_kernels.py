@@ -5,8 +5,8 @@ them against today's kernels and requires the same numbers bit for bit.
 
 Each function is the old one under a prefixed name (``lumped_`` for ``core/dynamics.py``,
 ``flex_`` for ``core/flexible/kernels.py``), with the old copies of the helpers the fold
-rewrote (``_adams``, ``_dense``, ``_with_force``, ``_rk4_step_forced``); the other helpers are
-today's, unchanged by the fold.
+rewrote (``_adams``, ``_dense``, ``_project``, ``_with_force``, ``_rk4_step_forced``); the
+other helpers are today's, unchanged by the fold.
 """
 
 import math
@@ -21,7 +21,7 @@ from spindle_sim.core.flexible import kernels as kr
 from spindle_sim.core.flexible.exponential import (MF_B, MF_CG, MF_E, MF_KC, MF_LAM, MF_P,
                                                    MF_PG, MF_PGRAV, MF_SPEED, MF_W, MF_Y, MF_YT,
                                                    _boot_step, _forced_parts, _nonlinear,
-                                                   _project, _rows, _state)
+                                                   _rows, _state)
 from spindle_sim.core.flexible.kernels import _held
 
 
@@ -78,6 +78,19 @@ def _dense(q, E, B, cg, N, head, j, qd):
             xi += B[j, r, k] * ni + B[j, r, m + k] * nr
         qd[k] = xr
         qd[m + k] = xi
+
+
+# spindle_sim/core/flexible/exponential.py: _project
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _project(y, W, q):
+    """q = W y (``W`` (2n, 2m): W transposed, split)."""
+    m2 = q.shape[0]
+    for k in range(m2):
+        q[k] = W[0, k] * y[0]
+    for j in range(1, y.shape[0]):
+        yj = y[j]
+        for k in range(m2):
+            q[k] += W[j, k] * yj
 
 
 # spindle_sim/core/dynamics.py: _with_force

@@ -437,7 +437,11 @@ def rk4_block_nogil(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, t
                     stride, force=None, hold=1):
     """:func:`rk4_block` (same arguments, same compiled steps, the same numbers bit for bit)
     with the GIL released while it runs, so that other Python threads, e.g. a publisher, go on
-    alongside the integration."""
+    alongside the integration. Without a force it calls the kernel as a caller without the
+    argument does (the same compiled specialisation, not one more)."""
+    if force is None:
+        return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
+                         stride)
     return rk4_block(y_arr, dt, nsteps, phase0, omega, alpha, p, gc, hc, tab_l, tab_r, out,
                      stride, force, hold)
 

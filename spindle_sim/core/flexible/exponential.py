@@ -397,14 +397,9 @@ def _nonlinear(y, n, c, s, omega, alpha, p, tab_l, tab_r, P, PG, Kc, ws, u, N, r
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _project(y, W, q):
-    """q = W y (``W`` (2n, 2m): W transposed, split)."""
-    m2 = q.shape[0]
-    for k in range(m2):
-        q[k] = W[0, k] * y[0]
-    for j in range(1, y.shape[0]):
-        yj = y[j]
-        for k in range(m2):
-            q[k] += W[j, k] * yj
+    """q = W y (``W`` (2n, 2m): W transposed, split): the column-wise sum of :func:`_state`,
+    from the physical state to the modal one."""
+    _state(y, W, q)
 
 
 @numba.njit(cache=True, inline='always')
