@@ -77,6 +77,8 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from ..clearance import table_force
 from ..dynamics import FASTMATH, STATUS_OK, _hermite, _small_rotation
@@ -505,6 +507,48 @@ def _forced_parts(force, o0, kd, hold, e1, C, fa):
             fa[j, m + k] = ai
 
 
+def _force_coefs(fargs):
+    """(e1, C) of :meth:`ModalForm.force_args`; two empty arrays for None (by type)."""
+
+
+def _force_parts(force, o0, kd, hold, e1, C, fa):
+    """:func:`_forced_parts` when there is a force; nothing for None (chosen by type at compile
+    time, see :func:`_ov_force_parts`)."""
+
+
+def _add_force_part(x, fa, j, force):
+    """x += fa[j] when there is a force; nothing for None (by type at compile time)."""
+
+
+# The forced kernel's hot loop takes these by type, not behind ``if force is not None``:
+# for a force array that test is constant but stays a branch in the compiled loop, which made
+# the forced kernel 11 % slower than its separate copy was. Inlined in the caller (its
+# fastmath flags): the same operations as the loops they replace.
+@overload(_force_coefs, inline='always')
+def _ov_force_coefs(fargs):
+    if isinstance(fargs, types.NoneType):
+        return lambda fargs: (np.empty(0), np.empty((4, 0)))
+    return lambda fargs: fargs
+
+
+@overload(_force_parts, inline='always')
+def _ov_force_parts(force, o0, kd, hold, e1, C, fa):
+    if isinstance(force, types.NoneType):
+        return lambda force, o0, kd, hold, e1, C, fa: None
+    return lambda force, o0, kd, hold, e1, C, fa: _forced_parts(force, o0, kd, hold, e1, C, fa)
+
+
+@overload(_add_force_part, inline='always')
+def _ov_add_force_part(x, fa, j, force):
+    if isinstance(force, types.NoneType):
+        return lambda x, fa, j, force: None
+
+    def impl(x, fa, j, force):
+        for k in range(x.shape[0]):
+            x[k] += fa[j, k]
+    return impl
+
+
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
 def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
               out, stride, mf, N, q, meta, boot, dense, force=None, hold=1, Bf=None,
@@ -539,10 +583,10 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     mq = q.shape[0]
     u = np.empty(P.shape[0])
     k1, k2, k3, k4, tmp, acc = kr._work(m2)
+    fa = np.empty((kd, mq))             # the force's parts (:func:`_forced_parts`)
+    e1, C = _force_coefs(fargs)
     load = bg                           # the RK4 steps' constant load
     if force is not None:
-        e1, C = fargs
-        fa = np.empty((kd, mq))
         rows = force.shape[0]
         load = bg.copy()                # bg + Bf f of the held row
     AT, g = kr._operator(AKCT, AGT, omega, alpha)
@@ -583,24 +627,19 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
                            Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
             _project(y, W, q)
         else:
-            if force is not None:
-                _forced_parts(force, i * kd, kd, hold, e1, C, fa)
+            _force_parts(force, i * kd, kd, hold, e1, C, fa)
             if kd > 1 and stride > 0:
                 # the dense outputs inside this step (history row ``head`` is its start)
                 for j in range(kd - 1):
                     count += 1
                     if count == stride:
                         _dense(q, Ed, Bdn, cgd, N, head, j, qd)
-                        if force is not None:
-                            for k in range(mq):
-                                qd[k] += fa[j, k]
+                        _add_force_part(qd, fa, j, force)
                         _state(qd, YT, out[k_out])
                         k_out += 1
                         count = 0
             _adams(q, E, B, cg, N, head)
-            if force is not None:
-                for k in range(mq):
-                    q[k] += fa[kd - 1, k]
+            _add_force_part(q, fa, kd - 1, force)
             _rows(q, Y, r, r + 4, y)
             if gyro:
                 _rows(q, Y, n, m2, y)
