@@ -58,8 +58,8 @@ the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`
 :func:`exp_block`). The force is not part of N, so the history is the same with and without it
 (a defect switched on or off needs no fresh start at the same step); the RK4 start-up steps add
 ``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block`` does with
-a force. Without a force (None) numba compiles the kernel apart, its force branches pruned: the
-unforced run bit for bit as before the input existed. (The rotor runs a forced call on the
+a force. Without a force (None) numba compiles the kernel apart, its force branches pruned and
+its force helpers no-ops: the unforced run bit for bit as before the input existed. (The rotor runs a forced call on the
 short step: see ``FlexibleRotor.integrate``.)
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
@@ -568,9 +568,10 @@ def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab
     :meth:`ModalForm.force_args`, the force constant over each output step). The force is not
     part of N: the history (the contact's residual, unbalance, gyroscopic change) is the same as
     without it, a force switched on or off needs no fresh start. ``force`` None (``hold``,
-    ``Bf``, ``fargs`` unused): numba compiles this kernel apart for it with every
-    ``force is not None`` branch pruned, the unforced run's arithmetic as it was before the
-    input existed."""
+    ``Bf``, ``fargs`` unused): numba compiles this kernel apart for it, its
+    ``force is not None`` branches pruned and the force's parts in the hot loop no-ops
+    (:func:`_force_parts`, :func:`_add_force_part`, chosen by type), the unforced run's
+    arithmetic as it was before the input existed."""
     Ed, Bdn, cgd = dense
     kd = Ed.shape[0] + 1
     qd = np.empty(q.shape[0])
