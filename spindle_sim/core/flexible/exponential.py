@@ -59,8 +59,8 @@ the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`
 (a defect switched on or off needs no fresh start at the same step); the RK4 start-up steps add
 ``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block`` does with
 a force. Without a force (None) numba compiles the kernel apart, its force branches pruned and
-its force helpers no-ops: the unforced run bit for bit as before the input existed. (The rotor runs a forced call on the
-short step: see ``FlexibleRotor.integrate``.)
+its force helpers no-ops: the unforced run bit for bit as before the input existed. (The rotor
+runs a forced call on the short step: see ``FlexibleRotor.integrate``.)
 
 Step. The linear part is exact at any step; the explicit part is the contact's departure from
 its tangent and the unbalance. :func:`step_allowed` checks a step against that part's largest
