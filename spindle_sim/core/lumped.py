@@ -85,8 +85,8 @@ class LumpedRotor(RotorModel):
             return self._rows_of(self.integrate, rows, out, y, dt, nsteps, phase0, omega,
                                  alpha, system, stride, history, force)
         if force is not None and force.shape[0]:
-            return dyn.rk4_block_forced(y, dt, nsteps, phase0, omega, alpha,
-                                        *system.kernel_args, out, stride, force, max(1, stride))
+            return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha,
+                                       *system.kernel_args, out, stride, force, max(1, stride))
         return dyn.rk4_block_nogil(y, dt, nsteps, phase0, omega, alpha, *system.kernel_args,
                                    out, stride)
 

@@ -55,12 +55,12 @@ as gravity is, piece by piece: over a step of k output steps with rows f_0 .. f_
     q(t + h) += a_(k-1),   a_j = e^(z / k) a_(j-1) + (h / k) phi_1(z / k) D f_j,   a_-1 = 0,
 
 the dense output at theta = (j + 1) / k adding a_j (:meth:`ModalForm.force_args`,
-:func:`exp_block_forced`). The force is not part of N, so the history is the same with and
-without it (a defect switched on or off needs no fresh start at the same step); the RK4
-start-up steps add ``Bd f`` of their output step's row to their constant load, as
-``kernels.rk4_block_forced`` does. Without a force (None) the unforced :func:`exp_block` runs,
-bit for bit as before. (The rotor runs a forced call on the short step: see
-``FlexibleRotor.integrate``.)
+:func:`exp_block`). The force is not part of N, so the history is the same with and without it
+(a defect switched on or off needs no fresh start at the same step); the RK4 start-up steps add
+``Bd f`` of their output step's row to their constant load, as ``kernels.rk4_block`` does with
+a force. Without a force (None) numba compiles the kernel apart, its force branches pruned and
+its force helpers no-ops: the unforced run bit for bit as before the input existed. (The rotor
+runs a forced call on the short step: see ``FlexibleRotor.integrate``.)
 
 Output. The block kernels write out only the state's coordinates asked for (``rows`` of
 :func:`integrate`; the engine asks for the probe's position and velocity): per sample those rows
@@ -82,9 +82,11 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from ..clearance import table_force
-from ..dynamics import FASTMATH, STATUS_OK, _small_rotation
+from ..dynamics import FASTMATH, STATUS_OK, _hermite, _small_rotation
 from . import kernels as kr
 
 ORDER = 4                     # steps in the history (4th order)
@@ -430,44 +432,45 @@ def _nonlinear(y, n, c, s, omega, alpha, p, tab_l, tab_r, P, PG, Kc, ws, u, N, r
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _project(y, W, q):
-    """q = W y (``W`` (2n, 2m): W transposed, split)."""
-    m2 = q.shape[0]
-    for k in range(m2):
-        q[k] = W[0, k] * y[0]
-    for j in range(1, y.shape[0]):
-        yj = y[j]
-        for k in range(m2):
-            q[k] += W[j, k] * yj
+    """q = W y (``W`` (2n, 2m): W transposed, split): the column-wise sum of :func:`_state`,
+    from the physical state to the modal one."""
+    _state(y, W, q)
+
+
+@numba.njit(cache=True, inline='always')
+def _history_rows(head):
+    """The rows of N's history at the step's start (``head``) and one, two, three steps back."""
+    return head, (head + 3) % 4, (head + 2) % 4, (head + 1) % 4
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _linear_part(q, E, cg, k, m):
+    """(real, imaginary) of E_k q_k + cg_k, mode k of m: the linear part and gravity."""
+    a = q[k]
+    b = q[m + k]
+    return E[k] * a - E[m + k] * b + cg[k], E[k] * b + E[m + k] * a + cg[m + k]
+
+
+@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
+def _history_term(xr, xi, B, r, N, hh, k, m):
+    """(xr, xi) plus B_r,k N_hh,k, mode k of m: one history row's term of the cubic."""
+    nr = N[hh, k]
+    ni = N[hh, m + k]
+    return xr + (B[r, k] * nr - B[r, m + k] * ni), xi + (B[r, k] * ni + B[r, m + k] * nr)
 
 
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _adams(q, E, B, cg, N, head):
-    """One exponential Adams step of q; history row ``head`` holds N at the step's start."""
+    """One exponential Adams step of q; history row ``head`` holds N at the step's start
+    (the four rows' terms written out: the hot loop)."""
     m = q.shape[0] // 2
-    h1 = (head + 3) % 4
-    h2 = (head + 2) % 4
-    h3 = (head + 1) % 4
+    h0, h1, h2, h3 = _history_rows(head)
     for k in range(m):
-        a = q[k]
-        b = q[m + k]
-        xr = E[k] * a - E[m + k] * b + cg[k]
-        xi = E[k] * b + E[m + k] * a + cg[m + k]
-        nr = N[head, k]
-        ni = N[head, m + k]
-        xr += B[0, k] * nr - B[0, m + k] * ni
-        xi += B[0, k] * ni + B[0, m + k] * nr
-        nr = N[h1, k]
-        ni = N[h1, m + k]
-        xr += B[1, k] * nr - B[1, m + k] * ni
-        xi += B[1, k] * ni + B[1, m + k] * nr
-        nr = N[h2, k]
-        ni = N[h2, m + k]
-        xr += B[2, k] * nr - B[2, m + k] * ni
-        xi += B[2, k] * ni + B[2, m + k] * nr
-        nr = N[h3, k]
-        ni = N[h3, m + k]
-        xr += B[3, k] * nr - B[3, m + k] * ni
-        xi += B[3, k] * ni + B[3, m + k] * nr
+        xr, xi = _linear_part(q, E, cg, k, m)
+        xr, xi = _history_term(xr, xi, B, 0, N, h0, k, m)
+        xr, xi = _history_term(xr, xi, B, 1, N, h1, k, m)
+        xr, xi = _history_term(xr, xi, B, 2, N, h2, k, m)
+        xr, xi = _history_term(xr, xi, B, 3, N, h3, k, m)
         q[k] = xr
         q[m + k] = xi
 
@@ -512,139 +515,6 @@ def _dense(q, E, B, cg, N, head, j, qd):
         qd[m + k] = xi
 
 
-@numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
-              out, stride, mf, N, q, meta, boot, dense):
-    """Advance ``y`` in place by ``nsteps`` exponential Adams steps (the contract of
-    :func:`.kernels.rk4_block`). The history: ``N`` (4, 2m) the last four N, ``q`` (2m) the
-    modal state, ``meta`` = (valid rows, row of the current step); with fewer than 4 valid rows
-    the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
-    :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
-    and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
-    between are the method's dense output. ``out`` (N, k) takes the coordinates
-    ``mf[MF_ROWS]`` of every ``stride``-th state (:meth:`ModalForm.output_args`; all of them:
-    the whole state), the whole state ``y`` being made only where it is checked and at the
-    end. Returns (status, output steps done)."""
-    Ed, Bd, cgd = dense
-    kd = Ed.shape[0] + 1
-    qd = np.empty(q.shape[0])
-    E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
-                                     mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
-    YT = mf[MF_YT]
-    YO = mf[MF_YO]                      # the columns of YT written out, and their rows
-    sel = mf[MF_ROWS]
-    m2 = y.shape[0]
-    n = m2 // 2
-    r = n - 4
-    u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
-    AT, g = kr._operator(AKCT, AGT, omega, alpha)
-    good = y.copy()
-    gyro = alpha != 0.0 or omega != ws
-    head = meta[1]
-    if meta[0] == 0:
-        _project(y, W, q)
-        _nonlinear(y, n, math.cos(phase0), math.sin(phase0), omega, alpha, p, tab_l, tab_r,
-                   P, PG, Kc, ws, u, N, head)
-        meta[0] = 1
-    count = 0
-    k_out = 0
-    c0 = math.cos(phase0)
-    s0 = math.sin(phase0)
-    cf, sf = _small_rotation(omega * dt)
-    booting = meta[0] < 4
-    base = dt / kd                      # output step
-    for i in range(nsteps // kd):
-        t1 = (i + 1) * dt
-        if not booting and kd > 1 and stride > 0:
-            # the dense outputs inside this step (history row ``head`` is its start)
-            for j in range(kd - 1):
-                count += 1
-                if count == stride:
-                    _dense(q, Ed, Bd, cgd, N, head, j, qd)
-                    _state(qd, YO, out[k_out])
-                    k_out += 1
-                    count = 0
-        elif kd > 1 and stride > 0:
-            # start-up: RK4 output steps of ``base``, the states between taken as they come
-            for j in range(kd - 1):
-                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
-                           AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-                count += 1
-                if count == stride:
-                    _take(y, sel, out[k_out])
-                    k_out += 1
-                    count = 0
-        if booting:
-            if kd > 1 and stride > 0:
-                _boot_step(y, i * dt + (kd - 1) * base, base, boot, phase0, omega, alpha, p,
-                           AT, g, AGT, bg, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-            else:
-                _boot_step(y, i * dt, dt, boot * kd, phase0, omega, alpha, p, AT, g, AGT, bg,
-                           Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-            _project(y, W, q)
-        else:
-            _adams(q, E, B, cg, N, head)
-            _rows(q, Y, r, r + 4, y)
-            if gyro:
-                _rows(q, Y, n, m2, y)
-        # the shaft angle at the step's end
-        if (i + 1) % kr.RESYNC == 0 or alpha != 0.0:
-            ph = phase0 + omega * t1 + 0.5 * alpha * t1 * t1
-            c0 = math.cos(ph)
-            s0 = math.sin(ph)
-        else:
-            c_ = c0 * cf - s0 * sf
-            s0 = s0 * cf + c0 * sf
-            c0 = c_
-        head = (head + 1) % 4
-        _nonlinear(y, n, c0, s0, omega + alpha * t1, alpha, p, tab_l, tab_r, P, PG, Kc, ws, u,
-                   N, head)
-        if booting:
-            meta[0] += 1
-            booting = meta[0] < 4
-        if stride > 0:
-            count += 1
-        done = (i + 1) * kd
-        checking = done % kr.CHECK == 0 or done + kd > nsteps
-        emit = stride > 0 and count == stride
-        if checking and meta[0] >= 4:
-            _state(q, YT, y)
-        if checking:
-            st = kr._status(y, p, n)
-            if st != STATUS_OK:
-                y[:] = good
-                meta[0] = 0
-                meta[1] = head
-                return st, done
-            good[:] = y
-        if emit:
-            if checking or meta[0] < 4:
-                _take(y, sel, out[k_out])
-            else:                           # only the coordinates written out
-                _state(q, YO, out[k_out])
-            k_out += 1
-            count = 0
-    meta[1] = head
-    return STATUS_OK, (nsteps // kd) * kd
-
-
-@numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
-def _held(bg, Bf, force, row, bgf):
-    """bgf = bg + Bf force[row] (the RK4 steps' constant load with the held force row)."""
-    f0 = force[row, 0]
-    f1 = force[row, 1]
-    f2 = force[row, 2]
-    f3 = force[row, 3]
-    for j in range(bg.shape[0]):
-        bgf[j] = bg[j] + Bf[j, 0] * f0 + Bf[j, 1] * f1 + Bf[j, 2] * f2 + Bf[j, 3] * f3
-
-
 @numba.njit(cache=True, inline='always', error_model='numpy', fastmath=FASTMATH)
 def _forced_parts(force, o0, kd, hold, e1, C, fa):
     """fa[j] (2m): the held force's exact contribution to q from the step's start to its
@@ -670,22 +540,74 @@ def _forced_parts(force, o0, kd, hold, e1, C, fa):
             fa[j, m + k] = ai
 
 
+def _force_coefs(fargs):
+    """(e1, C) of :meth:`ModalForm.force_args`; two empty arrays for None (by type)."""
+
+
+def _force_parts(force, o0, kd, hold, e1, C, fa):
+    """:func:`_forced_parts` when there is a force; nothing for None (chosen by type at compile
+    time, see :func:`_ov_force_parts`)."""
+
+
+def _add_force_part(x, fa, j, force):
+    """x += fa[j] when there is a force; nothing for None (by type at compile time)."""
+
+
+# The forced kernel's hot loop takes these by type, not behind ``if force is not None``:
+# for a force array that test is constant but stays a branch in the compiled loop, which made
+# the forced kernel 11 % slower than its separate copy was. Inlined in the caller (its
+# fastmath flags): the same operations as the loops they replace.
+@overload(_force_coefs, inline='always')
+def _ov_force_coefs(fargs):
+    if isinstance(fargs, types.NoneType):
+        return lambda fargs: (np.empty(0), np.empty((4, 0)))
+    return lambda fargs: fargs
+
+
+@overload(_force_parts, inline='always')
+def _ov_force_parts(force, o0, kd, hold, e1, C, fa):
+    if isinstance(force, types.NoneType):
+        return lambda force, o0, kd, hold, e1, C, fa: None
+    return lambda force, o0, kd, hold, e1, C, fa: _forced_parts(force, o0, kd, hold, e1, C, fa)
+
+
+@overload(_add_force_part, inline='always')
+def _ov_add_force_part(x, fa, j, force):
+    if isinstance(force, types.NoneType):
+        return lambda x, fa, j, force: None
+
+    def impl(x, fa, j, force):
+        for k in range(x.shape[0]):
+            x[k] += fa[j, k]
+    return impl
+
+
 @numba.njit(nogil=True, cache=True, error_model='numpy', fastmath=FASTMATH)
-def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l,
-                     tab_r, out, stride, mf, N, q, meta, boot, dense, force, hold, Bf, fargs):
-    """:func:`exp_block` with the external bearing force pair ``force`` (rows, 4), row r held
-    over output steps [r * hold, (r + 1) * hold) (``..dynamics`` explains it; ``Bf`` the
-    system's ``Bd``, (n, 4)). The start-up's RK4 steps add ``Bf f`` to their constant load, one
-    output step at a time; an Adams step and its dense outputs add the force exactly
-    (``fargs`` = (e1, C) of :meth:`ModalForm.force_args`, the force constant over each output
-    step). The force is not part of N: the history (the contact's residual, unbalance,
-    gyroscopic change) is the same as without it, a force switched on or off needs no fresh
-    start."""
+def exp_block(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, Bb, tab_l, tab_r,
+              out, stride, mf, N, q, meta, boot, dense, force=None, hold=1, Bf=None,
+              fargs=None):
+    """Advance ``y`` in place by ``nsteps`` exponential Adams steps (the contract of
+    :func:`.kernels.rk4_block`). The history: ``N`` (4, 2m) the last four N, ``q`` (2m) the
+    modal state, ``meta`` = (valid rows, row of the current step); with fewer than 4 valid rows
+    the run starts with RK4 steps of dt / ``boot``. ``dense`` = (E, B, cg) of
+    :meth:`ModalForm.dense_args`: with k - 1 rows, each step is k output steps long (``nsteps``
+    and ``stride`` count output steps of dt / k; nsteps a multiple of k) and the states in
+    between are the method's dense output. Returns (status, output steps done).
+
+    ``force`` (rows, 4): the external bearing force pair, row r held over output steps
+    [r * hold, (r + 1) * hold) (``..dynamics`` explains it; ``Bf`` the system's ``Bd``, (n, 4)).
+    The start-up's RK4 steps add ``Bf f`` to their constant load, one output step at a time; an
+    Adams step and its dense outputs add the force exactly (``fargs`` = (e1, C) of
+    :meth:`ModalForm.force_args`, the force constant over each output step). The force is not
+    part of N: the history (the contact's residual, unbalance, gyroscopic change) is the same as
+    without it, a force switched on or off needs no fresh start. ``force`` None (``hold``,
+    ``Bf``, ``fargs`` unused): numba compiles this kernel apart for it, its
+    ``force is not None`` branches pruned and the force's parts in the hot loop no-ops
+    (:func:`_force_parts`, :func:`_add_force_part`, chosen by type), the unforced run's
+    arithmetic as it was before the input existed."""
     Ed, Bdn, cgd = dense
-    e1, C = fargs
     kd = Ed.shape[0] + 1
     qd = np.empty(q.shape[0])
-    fa = np.empty((kd, q.shape[0]))
     E, B, cg, P, PG, Y, W, Kc, ws = (mf[MF_E], mf[MF_B], mf[MF_CG], mf[MF_P], mf[MF_PG],
                                      mf[MF_Y], mf[MF_W], mf[MF_KC], mf[MF_SPEED])
     YT = mf[MF_YT]
@@ -695,15 +617,14 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     n = m2 // 2
     r = n - 4
     mq = q.shape[0]
-    rows = force.shape[0]
     u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
-    bgf = bg.copy()
+    k1, k2, k3, k4, tmp, acc = kr._work(m2)
+    fa = np.empty((kd, mq))             # the force's parts (:func:`_forced_parts`)
+    e1, C = _force_coefs(fargs)
+    load = bg                           # the RK4 steps' constant load
+    if force is not None:
+        rows = force.shape[0]
+        load = bg.copy()                # bg + Bf f of the held row
     AT, g = kr._operator(AKCT, AGT, omega, alpha)
     good = y.copy()
     gyro = alpha != 0.0 or omega != ws
@@ -722,36 +643,39 @@ def exp_block_forced(y, dt, nsteps, phase0, omega, alpha, p, AKCT, AGT, bg, Bu, 
     base = dt / kd                      # output step
     for i in range(nsteps // kd):
         t1 = (i + 1) * dt
-        o0 = i * kd
         if booting:
-            # start-up: RK4 output steps of ``base``, each with its held row
-            for j in range(kd):
-                _held(bg, Bf, force, min((o0 + j) // hold, rows - 1), bgf)
-                _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT, g,
-                           AGT, bgf, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
-                if j < kd - 1 and stride > 0:
-                    count += 1
-                    if count == stride:
-                        _take(y, sel, out[k_out])
-                        k_out += 1
-                        count = 0
+            if force is not None or (kd > 1 and stride > 0):
+                # start-up: RK4 output steps of ``base`` (each with its held force row), the
+                # states between taken as they come
+                for j in range(kd):
+                    if force is not None:
+                        kr._held(bg, Bf, force, min((i * kd + j) // hold, rows - 1), load)
+                    _boot_step(y, i * dt + j * base, base, boot, phase0, omega, alpha, p, AT,
+                               g, AGT, load, Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
+                    if j < kd - 1 and stride > 0:
+                        count += 1
+                        if count == stride:
+                            _take(y, sel, out[k_out])
+                            k_out += 1
+                            count = 0
+            else:
+                _boot_step(y, i * dt, dt, boot * kd, phase0, omega, alpha, p, AT, g, AGT, bg,
+                           Bu, Bb, tab_l, tab_r, k1, k2, k3, k4, tmp, acc)
             _project(y, W, q)
         else:
-            _forced_parts(force, o0, kd, hold, e1, C, fa)
+            _force_parts(force, i * kd, kd, hold, e1, C, fa)
             if kd > 1 and stride > 0:
                 # the dense outputs inside this step (history row ``head`` is its start)
                 for j in range(kd - 1):
                     count += 1
                     if count == stride:
                         _dense(q, Ed, Bdn, cgd, N, head, j, qd)
-                        for k in range(mq):
-                            qd[k] += fa[j, k]
+                        _add_force_part(qd, fa, j, force)
                         _state(qd, YO, out[k_out])
                         k_out += 1
                         count = 0
             _adams(q, E, B, cg, N, head)
-            for k in range(mq):
-                q[k] += fa[kd - 1, k]
+            _add_force_part(q, fa, kd - 1, force)
             _rows(q, Y, r, r + 4, y)
             if gyro:
                 _rows(q, Y, n, m2, y)
@@ -817,20 +741,12 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
     q_old = np.empty(mm)
     dq = np.empty(mm)
     u = np.empty(P.shape[0])
-    k1 = np.empty(m2)
-    k2 = np.empty(m2)
-    k3 = np.empty(m2)
-    k4 = np.empty(m2)
-    tmp = np.empty(m2)
-    acc = np.empty(n)
+    k1, k2, k3, k4, tmp, acc = kr._work(m2)
     y_old = np.empty(m2)
     f_old = np.empty(m2)
     f_new = np.empty(m2)
     AT, g = kr._operator(AKCT, AGT, omega, 0.0)
-    for j in range(n):
-        extrema[0, j] = math.inf
-        extrema[1, j] = -math.inf
-    sm = np.zeros(n)
+    sm = kr._extrema_start(extrema, n)
     count = 0
     period = 2.0 * math.pi / omega
     total = int(math.ceil(n_rev * period / dt)) + 1
@@ -872,10 +788,7 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
             if st != STATUS_OK:
                 return st, i + 1
         if rev >= n_skip:
-            for j in range(n):
-                extrema[0, j] = min(extrema[0, j], y[j])
-                extrema[1, j] = max(extrema[1, j], y[j])
-                sm[j] += y[j]
+            kr._extrema_add(extrema, sm, y, n)
             count += 1
         while rev < n_rev and (rev + 1) * period <= t1:
             if rev >= n_skip:
@@ -891,22 +804,12 @@ def exp_poincare_run(y, dt, omega, phase0, n_rev, n_skip, p, AKCT, AGT, bg, Bu, 
                     dq[m + k] = lam[k] * q[m + k] + lam[m + k] * q[k] + N[head, m + k] \
                         + pgrav[m + k]
                 _rows(dq, Y, 0, m2, f_new)
-                sfrac = ((rev + 1) * period - t) / dt
-                s2_ = sfrac * sfrac
-                s3_ = s2_ * sfrac
-                h00 = 2 * s3_ - 3 * s2_ + 1
-                h10 = (s3_ - 2 * s2_ + sfrac) * dt
-                h01 = -2 * s3_ + 3 * s2_
-                h11 = (s3_ - s2_) * dt
-                for j in range(m2):
-                    section[rev - n_skip, j] = (h00 * y_old[j] + h10 * f_old[j] + h01 * y[j]
-                                                + h11 * f_new[j])
+                _hermite(section[rev - n_skip], ((rev + 1) * period - t) / dt, dt, y_old,
+                         f_old, y, f_new)
             rev += 1
         if rev >= n_rev:
             break
-    if extrema.shape[0] > 2:
-        for j in range(n):
-            extrema[2, j] = sm[j] / count if count > 0 else math.nan
+    kr._extrema_mean(extrema, sm, count, n)
     return kr._status(y, p, n), min(i + 1, total)
 
 
@@ -980,23 +883,21 @@ def integrate(y, dt, nsteps, phase0, omega, alpha, system, modal: ModalForm, out
     or not valid for this call); with ``dense`` k > 1 each step is k steps ``dt`` long, the
     states in between its dense output (``nsteps`` a multiple of k). ``force`` (rows, 4): the
     external bearing force pair, row r held over steps [r * hold, (r + 1) * hold) of ``dt``
-    (:func:`exp_block_forced`); None: :func:`exp_block`, bit for bit as without the input.
+    (:func:`exp_block` with it); None: the kernel without it, bit for bit as before the input.
     ``rows``: the state's coordinates written to ``out`` (N, len(rows)), the rest of the state
     made only where it is checked and at the end (None: all of it). (status, steps done)."""
     h = dt * dense
     mf = modal.output_args(h, rows)
     hist = History() if history is None else history
     hist.arrays_for(system, modal.lam.size, h, y, phase0, omega)
-    if force is None:
-        st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out,
-                             stride, mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
-                             modal.dense_args(h, dense))
+    if force is None:               # the kernel compiled without the force input
+        extra = (None, 1, None, None)
     else:
-        st, done = exp_block_forced(
-            y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride, mf, hist.N,
-            hist.q, hist.meta, boot_substeps(dt), modal.dense_args(h, dense),
-            np.ascontiguousarray(force, dtype=float), max(1, int(hold)), system.Bd,
-            modal.force_args(h, dense))
+        extra = (np.ascontiguousarray(force, dtype=float), max(1, int(hold)), system.Bd,
+                 modal.force_args(h, dense))
+    st, done = exp_block(y, h, nsteps, phase0, omega, alpha, *system.kernel_args, out, stride,
+                         mf, hist.N, hist.q, hist.meta, boot_substeps(dt),
+                         modal.dense_args(h, dense), *extra)
     T = nsteps * dt
     hist.record(system, h, y, phase0 + omega * T + 0.5 * alpha * T * T, omega + alpha * T,
                 st == STATUS_OK)
@@ -1010,5 +911,4 @@ def poincare(y, dt, omega, phase0, n_rev, n_skip, system, modal: ModalForm, sect
 
 
 __all__ = ['ModalForm', 'History', 'modal_form', 'adams_weights', 'integrate', 'poincare',
-           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_block_forced',
-           'exp_poincare_run']
+           'step_allowed', 'boot_substeps', 'dense_factor', 'exp_block', 'exp_poincare_run']
