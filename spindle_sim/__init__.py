@@ -56,8 +56,10 @@ module                          responsibility
                                 flags (``cli.flags``), strict JSON and errors
                                 (``cli.output``)
 ``features.plots``              matplotlib helpers shared by the features (Agg, ``ax=None``)
-``features.simulate``           ``simulate``, ``spectrum``, ``orbit``, ``poincare``,
-                                ``bifurcation``, ``fitmap``
+``features.simulate``           ``simulate``, ``spectrum``, ``orbit``: one operating point
+``features.sweeps``             ``poincare``, ``bifurcation``, ``fitmap``: sections over
+                                operating points (``compute``: cases, phase trajectory;
+                                ``plots``: the sweep-only figures)
 ``features.figures``            the paper-figure analogues, the paper-vs-model table,
                                 ``fig22``, ``campbell``
 ``features.measured``           ``analyze`` / ``compare`` of recorded and measured files,

@@ -156,7 +156,7 @@ def _kernel_samples(n_steps, dt, omega, n_rev, n_skip):
 def test_sweep_zero_peak_is_the_time_series_own(model, rotor_name, integrator):
     """A sweep row's 0-peak about the mean, max(max - mean, mean - min), is the one computed by
     hand from the same run's time series (simulated from the same start, the same samples)."""
-    from spindle_sim.features.simulate.cli import _sweep_json
+    from spindle_sim.features.sweeps.cli import _sweep_json
     from spindle_sim.core.rotor import rotor_model
     rotor = rotor_model(rotor_name, model, integrator)
     op = validate_inputs(10000, 4, 10)

@@ -7,8 +7,8 @@ the validator the ROS node uses too, and the run times through
 :func:`spindle_sim.core.params.validate_run`.
 
 Building the parser imports only argparse and the subcommand modules' registration code
-(``stiffness``, ``dynamics``, ``figures``, ``measured``, ``design.cli``): numpy, scipy, numba,
-dask and matplotlib are imported by the command that needs them, so ``--help`` is quick.
+(each feature's ``cli`` module): numpy, scipy, numba, dask and matplotlib are imported by the
+command that needs them, so ``--help`` is quick.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from ..features.simulate import cli as dynamics
 from ..features.measured import faults_cli as faults, cli as measured
 from ..features.recover import cli as recover
 from ..features.stiffness import cli as stiffness
+from ..features.sweeps import cli as sweeps
 
 PROG = 'spindle-sim'
 
@@ -37,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     stiffness.add_parsers(sub)
     dynamics.add_parsers(sub)
+    sweeps.add_parsers(sub)
     figures.add_parsers(sub)
     measured.add_parsers(sub)
     campbell.add_parsers(sub)

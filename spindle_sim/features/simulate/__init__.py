@@ -1,1 +1,2 @@
-"""``simulate``, ``spectrum``, ``orbit`` and the sweeps over one operating point."""
+"""``simulate``, ``spectrum``, ``orbit``: one operating point (the sweeps are
+:mod:`spindle_sim.features.sweeps`)."""
