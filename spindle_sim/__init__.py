@@ -76,3 +76,16 @@ module                          responsibility
 """
 
 __version__ = '0.1.0'
+
+
+def one_blas_thread() -> None:
+    """Run numpy's and scipy's BLAS (OpenBLAS) on one thread in this process, unless
+    OPENBLAS_NUM_THREADS is set already: every matrix here is small (the flexible rotor's full
+    FE model is ~150 x 150, the harmonic fits' normal equations 9 x 9), and BLAS threads on such
+    sizes only cost (0.7 s of CPU per reduction on a loaded 2-core machine, against 3 ms on one
+    thread). Called by the programs (``spindle-sim``, ``spindle_node``, ``spindle_replay``)
+    before numpy is imported, so that they all run their linear algebra the same way (a node
+    recording and ``simulate --out`` give the same samples, bit for bit); no effect once numpy
+    is loaded."""
+    import os
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')

@@ -51,6 +51,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The command line on ``argv`` (default: this program's arguments; run as a program, it
+    runs BLAS on one thread, :func:`spindle_sim.one_blas_thread`); the exit code."""
+    if argv is None:
+        from .. import one_blas_thread
+        one_blas_thread()
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     args = parser.parse_args(argv)

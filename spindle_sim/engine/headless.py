@@ -189,7 +189,8 @@ def steady(model, values: dict, duration_s: float, transient_s: float, data: str
             if a < n:
                 ext.add(xy[a:])
                 fit.add(xy[a:])
-            t = np.arange(done + 1, done + n + 1) / fs
+            if writer or stride:                 # sample times, only when kept
+                t = np.arange(done + 1, done + n + 1) / fs
             if writer:
                 writer.write([t, *blk.states[:, :rotor.n_dof].T])
             if stride:

@@ -15,17 +15,37 @@ module                         responsibility
 =============================  ==========================================================
 """
 
-from .cdr import (Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header,
-                  KeyValue, MultiArrayDimension, MultiArrayLayout, PointCloud2, PointField,
-                  Time, Vector3, Vector3Stamped, cloud_arrays, decode, displacement_cloud,
-                  encode, spectrum_array)
-from .csv_import import MeasuredDataWarning, MeasuredSeries, import_csv, import_mcap
-from .mcap_reader import (BagReader, McapFormatError, ReadStatus, TruncatedMcapWarning,
-                          iter_messages)
-from .mcap_writer import (QOS_CLOCK, QOS_DEFAULT, QOS_LATCHED, QOS_SENSOR_DATA, BagWriter,
-                          QosProfile, RecordingError)
-from .msgdefs import MessageDefinitionError, message_definition, type_hash
-from .recover import RecoverResult, recover
+# Each name is imported from its module on first use (PEP 562), so that importing one module of
+# the package (``io.columns`` for ``simulate --data``) loads neither rosbags nor mcap.
+_SOURCES = {
+    'cdr': ('Clock', 'DiagnosticArray', 'DiagnosticStatus', 'Float64MultiArray', 'Header',
+            'KeyValue', 'MultiArrayDimension', 'MultiArrayLayout', 'PointCloud2', 'PointField',
+            'Time', 'Vector3', 'Vector3Stamped', 'cloud_arrays', 'decode', 'displacement_cloud',
+            'encode', 'spectrum_array'),
+    'csv_import': ('MeasuredDataWarning', 'MeasuredSeries', 'import_csv', 'import_mcap'),
+    'mcap_reader': ('BagReader', 'McapFormatError', 'ReadStatus', 'TruncatedMcapWarning',
+                    'iter_messages'),
+    'mcap_writer': ('QOS_CLOCK', 'QOS_DEFAULT', 'QOS_LATCHED', 'QOS_SENSOR_DATA', 'BagWriter',
+                    'QosProfile', 'RecordingError'),
+    'msgdefs': ('MessageDefinitionError', 'message_definition', 'type_hash'),
+    'recover': ('RecoverResult', 'recover'),
+}
+_MODULE_OF = {name: mod for mod, names in _SOURCES.items() for name in names}
+
+
+def __getattr__(name):
+    mod = _MODULE_OF.get(name)
+    if mod is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    import importlib
+    value = getattr(importlib.import_module(f'.{mod}', __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_MODULE_OF))
+
 
 __all__ = [
     'QOS_CLOCK', 'QOS_DEFAULT', 'QOS_LATCHED', 'QOS_SENSOR_DATA', 'BagReader', 'BagWriter',

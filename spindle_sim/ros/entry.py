@@ -12,6 +12,8 @@ import sys
 
 
 def _quiet(code_for):
+    from .. import one_blas_thread
+    one_blas_thread()             # before numpy: the same linear algebra as ``spindle-sim``
     # a hung process can be asked where it is: kill -USR1 PID prints every thread's stack
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     def handler(signum, frame):
