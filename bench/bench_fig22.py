@@ -4,7 +4,7 @@ The default Fig. 22 run (20 speeds 1000-20000 rpm, the rig's fits, 0.4 s each th
 the node runs), once with ``--integrator rk4`` (before: the flexible rotor's integrator until
 the exponential one) and once with the default (exponential), in process, alternated
 ``--repeat`` times; prints the wall times, their ratio and the largest difference of the two
-curves (0-peak amplitude and 1X per direction, relative to the largest value).
+curves (0-peak amplitude about the mean and 1X per direction, relative to the largest value).
 
     .venv/bin/python bench/bench_fig22.py [--repeat 1] [--count 20]
 """
@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from spindle_sim.cli import main  # noqa: E402
 
-KEYS = ('amplitude_x_um', 'amplitude_y_um', 'amplitude_1x_x_um', 'amplitude_1x_y_um')
+KEYS = ('zero_peak_x_um', 'zero_peak_y_um', 'amplitude_1x_x_um', 'amplitude_1x_y_um')
 
 
 def run(integrator, count):

@@ -52,6 +52,46 @@ print(','.join(m for m in {HEAVY!r} if m in sys.modules))
     assert out.stdout.strip() == ''
 
 
+def test_simulate_loads_only_what_it_runs():
+    """``simulate`` (the headless analysis) runs without the recorder's libraries, the plots'
+    or the sweeps': no rosbags, mcap, matplotlib, dask; and the sweeps' modules stay out."""
+    code = """
+import contextlib, io, sys
+from spindle_sim.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(['simulate', '--rotor', 'lumped', '--duration-s', '0.05', '--json']) == 0
+print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in
+                      ('rosbags', 'mcap', 'matplotlib', 'dask', 'distributed', 'rclpy')
+                      or m.startswith('spindle_sim.features.sweeps.compute'))))
+"""
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env=_env(), check=True)
+    assert out.stdout.strip() == ''
+
+
+def _blas_threads(code, **env):
+    e = _env()
+    e.pop('OPENBLAS_NUM_THREADS', None)
+    e.update(env)
+    out = subprocess.run([sys.executable, '-c', code + '\nimport os\n'
+                          'print(os.environ.get("OPENBLAS_NUM_THREADS"))'],
+                         capture_output=True, text=True, env=e, check=True)
+    return out.stdout.split()[-1]
+
+
+@pytest.mark.parametrize('program', [
+    'import sys\nsys.argv = ["spindle-sim", "--version"]\nfrom spindle_sim.cli import main\n'
+    'try:\n    main()\nexcept SystemExit:\n    pass',
+    'from spindle_sim.ros import entry\nentry._quiet(lambda signum: 0)'])
+def test_programs_run_blas_on_one_thread_unless_told(program):
+    """As programs, spindle-sim and the node's entry points set OPENBLAS_NUM_THREADS=1 (before
+    numpy loads) unless the user set it; main(argv) called in a process leaves it alone."""
+    assert _blas_threads(program) == '1'
+    assert _blas_threads(program, OPENBLAS_NUM_THREADS='3') == '3'
+    assert _blas_threads('from spindle_sim.cli import main\ntry:\n    main(["--version"])\n'
+                         'except SystemExit:\n    pass') == 'None'
+
+
 def test_design_cli_constants_are_the_runners_and_recommends():
     from spindle_sim.features.design import cli as dcli
     from spindle_sim.features.design import recommend, runner

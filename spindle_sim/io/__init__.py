@@ -15,6 +15,9 @@ module                         responsibility
 =============================  ==========================================================
 """
 
+import sys
+import types
+
 # Each name is imported from its module on first use (PEP 562), so that importing one module of
 # the package (``io.columns`` for ``simulate --data``) loads neither rosbags nor mcap.
 _SOURCES = {
@@ -45,6 +48,19 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(_MODULE_OF))
+
+
+class _Package(types.ModuleType):
+    """``io.recover`` is the function, as when this package imported it eagerly: the import
+    system binding the submodule of the same name (on its first import) keeps the function."""
+
+    def __setattr__(self, name, value):
+        if name == 'recover' and isinstance(value, types.ModuleType):
+            value = value.recover
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [
