@@ -19,6 +19,9 @@ with all 5 speeds fitted (none held out), and the first case again with ``--inte
 (the flexible rotor's integrator before the exponential one: before / after), as ratios to the
 first run.
 
+BLAS runs on one thread, as in the ``spindle-sim`` program (:func:`spindle_sim.one_blas_thread`;
+set OPENBLAS_NUM_THREADS to measure another choice).
+
     .venv/bin/python bench/bench_calibrate.py [--fits-only]
 """
 
@@ -34,6 +37,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from spindle_sim import one_blas_thread  # noqa: E402
+
+one_blas_thread()          # before numpy: BLAS on one thread, as the program runs
 from spindle_sim.cli import main  # noqa: E402
 from spindle_sim.core.params import GMM, config_dir  # noqa: E402
 

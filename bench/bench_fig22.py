@@ -6,6 +6,9 @@ the exponential one) and once with the default (exponential), in process, altern
 ``--repeat`` times; prints the wall times, their ratio and the largest difference of the two
 curves (0-peak amplitude about the mean and 1X per direction, relative to the largest value).
 
+BLAS runs on one thread, as in the ``spindle-sim`` program (:func:`spindle_sim.one_blas_thread`;
+set OPENBLAS_NUM_THREADS to measure another choice).
+
     .venv/bin/python bench/bench_fig22.py [--repeat 1] [--count 20]
 """
 
@@ -19,6 +22,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from spindle_sim import one_blas_thread  # noqa: E402
+
+one_blas_thread()          # before numpy: BLAS on one thread, as the program runs
 from spindle_sim.cli import main  # noqa: E402
 
 KEYS = ('zero_peak_x_um', 'zero_peak_y_um', 'amplitude_1x_x_um', 'amplitude_1x_y_um')
