@@ -7,8 +7,8 @@ the validator the ROS node uses too, and the run times through
 :func:`spindle_sim.core.params.validate_run`.
 
 Building the parser imports only argparse and the subcommand modules' registration code
-(``stiffness``, ``dynamics``, ``figures``, ``measured``, ``design.cli``): numpy, scipy, numba,
-dask and matplotlib are imported by the command that needs them, so ``--help`` is quick.
+(each feature's ``cli`` module): numpy, scipy, numba, dask and matplotlib are imported by the
+command that needs them, so ``--help`` is quick.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from ..features.simulate import cli as dynamics
 from ..features.measured import cli as measured
 from ..features.recover import cli as recover
 from ..features.stiffness import cli as stiffness
+from ..features.sweeps import cli as sweeps
 
 PROG = 'spindle-sim'
 
@@ -37,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     stiffness.add_parsers(sub)
     dynamics.add_parsers(sub)
+    sweeps.add_parsers(sub)
     figures.add_parsers(sub)            # figures, campbell, fig22
     measured.add_parsers(sub)           # analyze, compare, bearing-frequencies
     calibrate.add_parsers(sub)
@@ -46,6 +48,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The command line on ``argv`` (default: this program's arguments; run as a program, it
+    runs BLAS on one thread, :func:`spindle_sim.one_blas_thread`); the exit code."""
+    if argv is None:
+        from .. import one_blas_thread
+        one_blas_thread()
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     args = parser.parse_args(argv)
