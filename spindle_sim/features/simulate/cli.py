@@ -6,8 +6,8 @@ from __future__ import annotations
 import sys
 
 from ...core import DEFAULT_ROTOR
-from ...cli.flags import (finish, model_args, model_from, op_args, out_args, progress,
-                          rotor_args, rotor_from, run_args, um, write_data)
+from ...cli.flags import (finish, model_args, op_args, out_args, progress,
+                          rotor_args, run_args, um, write_data)
 
 
 def add_parsers(sub) -> None:
