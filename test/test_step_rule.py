@@ -87,3 +87,29 @@ def test_calibration_runs_the_engine_way(model):
     assert np.max(np.abs(blk.states[:, :6] - states[:, :6])) < 1e-6 * scale
     with pytest.raises(ValueError, match='step_s=2e-07 is outside the allowed range'):
         P.run_point(rotor, model, op, 5e6, 10)        # a record's rate: the same step rule
+
+
+def test_figures_and_poincare_phase_run_the_engine_way(model, tmp_path):
+    """The figures' steady points and the phase trajectory of ``poincare --output`` run through
+    the engine: the same samples as the core's reference run where it settles, the start from
+    the bore centre as the node's ``start`` parameter, and the engine's step rule."""
+    from spindle_sim.core.analysis import steady_run
+    from spindle_sim.features.figures.compute import FigureSet
+    from spindle_sim.features.sweeps.compute import phase_trajectory
+    figs = FigureSet(model, tmp_path, rotor='lumped')
+    op = validate_inputs(4000, 4, 10)
+    for start, transient in (('equilibrium', 0.1), ('centre', 0.0)):
+        run = figs._steady(op, duration=0.2, transient=transient, start=start)
+        ref = steady_run(model, op, duration=0.2, transient=transient, start=start,
+                         rotor=figs.rotor)
+        scale = np.ptp(ref.signal('y'))
+        assert run.signal('y').shape == ref.signal('y').shape
+        assert np.max(np.abs(run.signal('y') - ref.signal('y'))) < 1e-6 * scale
+        assert np.allclose(run.t, ref.trajectory.t[ref.steady])
+    centre, _ = P.run_point(figs.rotor, model, op, 1e5, 10, start='centre')
+    rest, _ = P.run_point(figs.rotor, model, op, 1e5, 10, start='equilibrium')
+    assert np.max(np.abs(centre[:, :6] - rest[:, :6])) > 1e-7       # the start is applied
+    x, v = phase_trajectory(model, op, figs.rotor, None, dt=1e-5, start='equilibrium')
+    assert x.shape == v.shape and x.shape[0] == int(round(20 * 60 / 4000 / 1e-5))
+    with pytest.raises(ValueError, match='step_s=0.002 is outside the allowed range'):
+        phase_trajectory(model, op, figs.rotor, None, dt=2e-3, start='equilibrium')

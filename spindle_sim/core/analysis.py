@@ -391,7 +391,12 @@ def steady_run(model: SpindleModel, op: OperatingPoint, duration: float = 1.0,
                transient: float = 0.2, dt: float = 1e-5, start: str = 'equilibrium',
                orders=(0.5, 1.0, 2.0, 3.0), rotor=None, station=None) -> SteadyRun:
     """Simulate ``duration`` s on ``rotor`` (default: the lumped model), analyse what follows
-    the first ``transient`` s at ``station`` (default: the model's probe station)."""
+    the first ``transient`` s at ``station`` (default: the model's probe station).
+
+    A core-level reference; the commands run points through the engine
+    (:mod:`spindle_sim.engine.point`, :func:`spindle_sim.engine.headless.steady`). Kept for
+    the core's tests, which check the engine's runs against it (``test_engine``,
+    ``test_analysis``, ``test_design``)."""
     if not 0 <= transient < duration:
         raise ValueError(f'transient_s={transient!r} must be in 0 to duration_s={duration!r}')
     if op.speed <= 0:

@@ -2,8 +2,10 @@
 
 Every path that runs an operating point goes through here: the node and ``simulate --out``
 (the stiffness worker's builds, :class:`.integrator.Integrator`), the analyses ``simulate``,
-``spectrum`` and ``orbit`` (:func:`.headless.steady`, the same integrator) and ``calibrate``
-(:func:`run_point`). The step rule, :func:`check_step`:
+``spectrum``, ``orbit`` and the paper-figure analogues of ``figures`` (:func:`.headless.steady`,
+the same integrator); ``calibrate``, the phase portraits of ``figures`` (Fig. 10) and the phase
+trajectory of ``poincare --output`` (:func:`run_point`, whole states). The step rule,
+:func:`check_step`:
 
 * ``step_s`` (the sample period, 1 / ``sample_rate_hz``) within 1e-6 to 1e-3 s
   (:data:`spindle_sim.core.params.RUN_RANGES`);
@@ -102,16 +104,22 @@ def check_substeps(rotor, prepared: Prepared, sample_period: float) -> None:
 
 def run_point(rotor, model, op, sample_rate: float, samples: int, start=None) -> tuple:
     """Integrate ``samples`` samples at ``sample_rate`` (Hz) from ``start`` (default: the
-    static equilibrium) at the constant speed of ``op``, as the engine does: (states (samples,
-    n_state), rest). ValueError for a refused step (:func:`check_step`, :func:`check_substeps`),
-    the rotor's divergence error if the run blows up."""
+    static equilibrium; a name of the rotor's ``start_state``, 'equilibrium' or 'centre', or a
+    state) at the constant speed of ``op``, as the engine does: (states (samples, n_state),
+    rest). ValueError for a refused step (:func:`check_step`, :func:`check_substeps`), the
+    rotor's divergence error if the run blows up."""
     check_step(1.0 / sample_rate)
     fs = float(sample_rate)
     prep = prepare_point(rotor, model, op, 1.0 / fs)
     check_substeps(rotor, prep, 1.0 / fs)
     sub = prep.substeps
     dt = (1.0 / fs) / sub               # the step prepare_point prepared for
-    y = prep.rest.copy() if start is None else np.array(start, dtype=float)
+    if start is None:
+        y = prep.rest.copy()
+    elif isinstance(start, str):
+        y = rotor.start_state(prep.system, start, prep.rest)
+    else:
+        y = np.array(start, dtype=float)
     states = np.empty((samples, rotor.n_state))
     status, done = rotor.integrate(y, dt, samples * sub, 0.0, op.speed, 0.0, prep.system,
                                    states, sub, rotor.new_history())

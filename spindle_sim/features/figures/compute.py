@@ -19,6 +19,24 @@ from ...core.interference import inner_ring_stiffness_table
 from ...core.params import RPM, UM, SpindleModel, validate_inputs, with_inputs
 
 
+STEP_S = 1e-5                  # the sample period of the figures' runs, s
+STEP_RATE = 1.0 / STEP_S
+
+
+class PointRun:
+    """One operating point's steady run through the engine: the probe after the transient."""
+
+    def __init__(self, summary: dict, sample_rate: float, skip: int):
+        self.summary = summary                 # the engine's orbit and harmonics (SI)
+        self.sample_rate = sample_rate
+        self.xy = summary['probe']             # (N, 2) m, x and y at the probe
+        self.t = (skip + 1 + np.arange(self.xy.shape[0])) / sample_rate
+
+    def signal(self, axis: str = 'y') -> np.ndarray:
+        """The probe's 'x' or 'y' after the transient (m)."""
+        return self.xy[:, 'xy'.index(axis)]
+
+
 def _op(n, c, i):
     return validate_inputs(n, c, i)
 
@@ -58,11 +76,40 @@ class FigureSet:
         return an.sweep(model or self.model, ops, n_rev=revs, n_skip=skip, start=start,
                         threads=self.threads, rotor=self.rotor)
 
-    def _steady(self, op, duration=1.0, transient=0.5, start='equilibrium', model=None):
+    def _values(self, op, start):
+        """The engine's validated parameter values of ``op`` on this rotor (step 1e-5 s)."""
+        from ...engine import headless as H
+        return H.values_for(self.model, step_s=STEP_S, analysis=True,
+                            speed_rpm=op.speed_rpm, clearance_um=_um(op.clearance),
+                            interference_um=_um(op.interference), rotor_model=self.rotor.name,
+                            probe_station=self.rotor.station(None), start=start)
+
+    def _steady(self, op, duration=1.0, transient=0.5, start='equilibrium'):
+        """The probe after ``transient`` s of a ``duration`` s run from ``start``, through the
+        engine's steady run (:func:`spindle_sim.engine.headless.steady`: its validation, step
+        rule and analysis)."""
+        from ...engine import headless as H
         if self.quick:
             duration, transient = min(duration, 0.3), min(transient, 0.15)
-        return an.steady_run(model or self.model, op, duration=duration, transient=transient,
-                             start=start, rotor=self.rotor)
+        values = self._values(op, start)
+        s = H.steady(self.model, values, duration, transient, rotor=self.rotor,
+                     keep_probe=True)
+        if s['divergences']:
+            raise RuntimeError(f'{op.speed_rpm:g} rpm, C0 {_um(op.clearance):g} um, '
+                               f'dI {_um(op.interference):g} um: the run diverged '
+                               f'({s["last_divergence"]}); no figure from it')
+        return PointRun(s, values['sample_rate_hz'], int(round(transient * STEP_RATE)))
+
+    def _states(self, op, duration, transient):
+        """Every state after ``transient`` s of a ``duration`` s run from the equilibrium, at
+        the engine's step rule (:func:`spindle_sim.engine.point.run_point`)."""
+        from ...engine.point import run_point
+        if self.quick:
+            duration, transient = min(duration, 0.3), min(transient, 0.15)
+        skip = int(round(transient * STEP_RATE))
+        states, _ = run_point(self.rotor, self.model, op, STEP_RATE,
+                              int(round(duration * STEP_RATE)))
+        return states[skip:]
 
     # figures: each step computes its data (arrays in display units, labels) and records the
     # paper-vs-model rows; :mod:`.plots` draws the step from that data
@@ -132,13 +179,11 @@ class FigureSet:
         for n in paper:
             op = _op(n, 4.0, 10.0)
             res = self._sweep([op])
-            run = self._steady(op, duration=0.6, transient=0.4)
-            i0 = run.steady
-            st = run.trajectory.states
+            st = self._states(op, duration=0.6, transient=0.4)
             m = res.motions[0]
             sec = res.sections[0]
-            panels.append({'x': self.rotor.probe(st[i0])[:, 0],
-                           'v': self.rotor.probe_velocity(st[i0])[:, 0],
+            panels.append({'x': self.rotor.probe(st)[:, 0],
+                           'v': self.rotor.probe_velocity(st)[:, 0],
                            'px': self.rotor.probe(sec)[:, 0],
                            'pv': self.rotor.probe_velocity(sec)[:, 0],
                            'title': f'{n} rpm: {m.label if m else "diverged"} '
@@ -149,12 +194,10 @@ class FigureSet:
     def fig12_14(self):
         op = _op(10000, 4.0, 10.0)
         run = self._steady(op, duration=1.0, transient=0.5)
-        tr = run.trajectory
-        fs = tr.sample_rate
-        sl = run.steady
+        fs = run.sample_rate
         f, ax_ = an.amplitude_spectrum(run.signal('x'), fs)
         _, ay = an.amplitude_spectrum(run.signal('y'), fs)
-        data = {'t': tr.t[sl][:3000], 'series': {self.xl: run.signal('x')[:3000],
+        data = {'t': run.t[:3000], 'series': {self.xl: run.signal('x')[:3000],
                                                  self.yl: run.signal('y')[:3000]},
                 'f': f, 'spectra': {self.xl: ax_, self.yl: ay},
                 'f_rot': op.speed / (2 * math.pi), 'xl': self.xl, 'yl': self.yl}
@@ -169,7 +212,7 @@ class FigureSet:
         data['fig13'] = {}
         for c in (0.0, 4.0, 8.0, 12.0):
             r = self._steady(_op(10000, c, 10.0))
-            data['fig13'][f'C0 {c:g} um'] = (r.trajectory.t[r.steady][:2000],
+            data['fig13'][f'C0 {c:g} um'] = (r.t[:2000],
                                             r.signal('y')[:2000] * 1e6)
         spectra_c, spectra_i = {}, {}
         for c in (0.0, 2.0, 4.0, 6.0, 8.0, 10.0):
@@ -180,7 +223,7 @@ class FigureSet:
         for group, title in ((spectra_c, 'dI 10 um'), (spectra_i, 'C0 4 um')):
             curves = {}
             for label, r in group.items():
-                f, a = an.amplitude_spectrum(r.signal('x'), r.trajectory.sample_rate)
+                f, a = an.amplitude_spectrum(r.signal('x'), r.sample_rate)
                 curves[label] = a
             data['fig14'].append({'f': f, 'spectra': curves, 'f_rot': 10000 / 60,
                                   'title': f'Fig. 14 analogue ({self.xl}), 10000 rpm, {title}'})

@@ -33,13 +33,16 @@ def fitmap_cases(speeds_rpm, clearances_um, interferences_um):
 
 def phase_trajectory(model, op, rotor, station, *, dt, start):
     """The probe's displacement and velocity (SI, columns x, y) over 20 revolutions after a
-    transient of min(0.5 s, 40 revolutions): the phase trajectory under a Poincare section."""
+    transient of min(0.5 s, 40 revolutions): the phase trajectory under a Poincare section,
+    run through the engine (:func:`spindle_sim.engine.point.run_point`: its step rule, samples
+    of ``dt`` s, from ``start``)."""
     import numpy as np
 
-    from ...core.analysis import steady_run
+    from ...engine.point import run_point
     period = 2 * np.pi / op.speed
-    run = steady_run(model, op, duration=min(0.5, 40 * period) + 20 * period,
-                     transient=min(0.5, 40 * period), dt=dt, start=start,
-                     rotor=rotor, station=station)
-    st = run.trajectory.states[run.steady]
+    transient = min(0.5, 40 * period)
+    skip = int(round(transient / dt))
+    samples = skip + int(round(20 * period / dt))
+    states, _ = run_point(rotor, model, op, 1.0 / dt, samples, start=start)
+    st = states[skip:]
     return rotor.probe(st, station), rotor.probe_velocity(st, station)
