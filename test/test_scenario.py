@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from spindle_sim.engine import headless as H
 from spindle_sim.engine.scenario import ScenarioError, ScenarioPlayer, parse_scenario
@@ -112,10 +113,16 @@ def test_simulate_refuses_invalid_scenario(tmp_path, capsys):
 
 
 class Events(Node):
+    """A ground-truth subscriber as docs/scenarios.md describes it: reliable, transient local,
+    keep last 100, so that it gets the history published before it matched (the start event
+    comes at once; a volatile subscriber gets only what follows its match)."""
+
     def __init__(self, ctx):
         super().__init__('events_listener', context=ctx)
         self.got = []
-        self.create_subscription(DiagnosticArray, '/scenario/events', self.got.append, 10)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(DiagnosticArray, '/scenario/events', self.got.append, qos)
 
 
 SHORT = """\
@@ -139,7 +146,7 @@ def test_node_and_simulate_scenario_identical(ctx, tmp_path):
     over = {'real_time_factor': 0.0, 'record_path': str(path), 'speed_rpm': 9000.0,
             'scenario_file': str(sc)}
     node, lis, ex = start(ctx, over, listener=False)
-    events = Events(ctx)                      # default QoS, as a user's subscriber
+    events = Events(ctx)                      # joins after the start: transient local
     ex.add_node(events)
     try:
         end = time.monotonic() + 90.0
