@@ -36,6 +36,8 @@ from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(1, str(ROOT / 'bench'))
+from bench_engine_paced import wake_cost_us  # noqa: E402
 from spindle_sim.ros import messages as msgs  # noqa: E402
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -61,19 +63,29 @@ def cpu_seconds(pid: int) -> float:
 
 
 def thread_seconds(pid: int) -> dict:
-    """{thread name: utime + stime, s} of every thread of a process (threads of the same name
-    summed), from /proc/<pid>/task/*/stat."""
+    """{thread name: (utime + stime in s, voluntary context switches)} of every thread of a
+    process (threads of the same name summed), from /proc/<pid>/task/*/stat and status: the
+    switches count its wake-ups (sleeps, waits, GIL hand-overs)."""
     out = {}
     for tid in os.listdir(f'/proc/{pid}/task'):
         try:
             with open(f'/proc/{pid}/task/{tid}/stat') as f:
                 text = f.read()
-        except OSError:                     # the thread ended meanwhile
+            with open(f'/proc/{pid}/task/{tid}/status') as f:
+                vol = int(f.read().split('voluntary_ctxt_switches:')[1].split()[0])
+        except (OSError, IndexError):       # the thread ended meanwhile
             continue
         name = text[text.index('(') + 1:text.rindex(')')]
         fields = text.rsplit(')', 1)[1].split()
-        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / CLK_TCK
+        cpu, n = out.get(name, (0.0, 0))
+        out[name] = (cpu + (int(fields[11]) + int(fields[12])) / CLK_TCK, n + vol)
     return out
+
+
+def per_second(t0: dict, t1: dict, wall: float) -> dict:
+    """{thread name: (share of a core, wake-ups a second)} between two thread_seconds."""
+    return {k: ((v[0] - t0.get(k, (0.0, 0))[0]) / wall, (v[1] - t0.get(k, (0.0, 0))[1]) / wall)
+            for k, v in t1.items()}
 
 
 class Probe:
@@ -157,7 +169,7 @@ def run(args, rtf: float, seconds: float, displacement: bool, extra=()):
                # simulated time between two /diagnostics messages over their arrival times
                rtf=(float(d1['sim_time_s']) - float(d0['sim_time_s'])) / (a1 - a0),
                others=((b1 - b0) - (c1 - c0) - (p1 - p0)) / (w1 - w0), last=d1,
-               threads={k: (t1[k] - t0.get(k, 0.0)) / (w1 - w0) for k in t1})
+               threads=per_second(t0, t1, w1 - w0))
     if displacement and 'pacing_anchor_monotonic_s' in d1:
         a_wall = float(d1['pacing_anchor_monotonic_s'])
         a_sim = float(d1['pacing_anchor_sim_s'])
@@ -187,10 +199,10 @@ def run_bare(seconds: float, rotor):
         end = time.monotonic() + 5.0                  # discovery
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-        c0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        c0, w0, t0 = cpu_seconds(proc.pid), time.monotonic(), thread_seconds(proc.pid)
         while time.monotonic() < w0 + seconds:
             ex.spin_once(timeout_sec=0.05)
-        c1, w1 = cpu_seconds(proc.pid), time.monotonic()
+        c1, w1, t1 = cpu_seconds(proc.pid), time.monotonic(), thread_seconds(proc.pid)
         got = len(probe.arrivals)
     finally:
         proc.send_signal(signal.SIGINT)
@@ -200,7 +212,8 @@ def run_bare(seconds: float, rotor):
             proc.kill()
         ex.shutdown(timeout_sec=1.0)
         node.destroy_node()
-    return dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0, blocks=got)
+    return dict(cpu=(c1 - c0) / (w1 - w0), wall=w1 - w0, blocks=got,
+                wakes=sum(v[1] for v in per_second(t0, t1, w1 - w0).values()))
 
 
 def main(argv=None) -> int:
@@ -227,8 +240,14 @@ def main(argv=None) -> int:
                 bare = run_bare(args.seconds, rotor)
                 print(f'  bare rclpy publisher of the same messages  {100 * bare["cpu"]:6.1f} % '
                       f'of one core ({bare["blocks"]} blocks received over '
-                      f'{bare["wall"]:.0f} s); the node costs {paced["cpu"] / bare["cpu"]:.2f}x '
-                      f'that, {100 * (paced["cpu"] - bare["cpu"]):.1f} points above it')
+                      f'{bare["wall"]:.0f} s, {bare["wakes"]:.0f} wake-ups/s); the node costs '
+                      f'{paced["cpu"] / bare["cpu"]:.2f}x that, '
+                      f'{100 * (paced["cpu"] - bare["cpu"]):.1f} points above it')
+            wake = wake_cost_us()
+            wakes = sum(v[1] for v in paced['threads'].values())
+            print(f'  one wake-up of a sleeping thread costs {wake:.0f} us of CPU here (a 1 ms '
+                  f"sleep loop, now): the node's {wakes:.0f} a second are "
+                  f'{wakes * wake * 1e-4:.1f} % of a core')
     finally:
         rclpy.try_shutdown()
     return 0
@@ -253,9 +272,10 @@ def report(paced, fast, rotor):
     print(f'  real-time factor at real_time_factor 0     {fast["rtf"]:6.1f}   (target >= 30: '
           f'{"ok" if ok_rtf else "MISSED"}; {fast["cpu"] * 100:.0f} % CPU, publishing every '
           f'topic, over {fast["wall"]:.0f} s)')
-    busy = sorted(((v, k) for k, v in paced['threads'].items() if v >= 0.0005), reverse=True)
-    print('  per thread at real_time_factor 1: ' + ', '.join(f'{k} {100 * v:.1f} %'
-                                                          for v, k in busy))
+    busy = sorted(((v, k) for k, v in paced['threads'].items() if v[0] >= 0.0005),
+                  reverse=True)
+    print('  per thread at real_time_factor 1: ' + ', '.join(
+        f'{k} {100 * v[0]:.1f} % ({v[1]:.0f} wake-ups/s)' for v, k in busy))
     print(f'  other processes on the machine used {paced["others"]:.2f} / {fast["others"]:.2f} '
           'cores during the two runs (the probe in this process not counted)')
 
