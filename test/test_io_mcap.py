@@ -308,6 +308,45 @@ def test_add_topic_takes_none_one_or_several_qos_profiles(tmp_path):
 
 # --- writer behaviour ----------------------------------------------------------------------------
 
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_write_many_writes_the_same_file_byte_for_byte(tmp_path, messages, compression):
+    """The recorder's batch path and write() one message at a time: identical files, across
+    several chunks, with log times going back and forth (the start and end statistics), in
+    batches of every size."""
+    encoded = [(topic, cdr.encode(None, value), log) for topic, log, _, value in messages] * 3
+    encoded = [(t, d, n + (-1) ** i * 7) for i, (t, d, n) in enumerate(encoded)]
+    paths = []
+    for how in ('one', 'many'):
+        (tmp_path / how).mkdir()
+        path = tmp_path / how / 'rec.mcap'        # (the name is in the rosbag2 metadata)
+        with BagWriter(path, compression=compression, chunk_size=16 * 1024) as w:
+            for topic, (type_name, qos) in TOPICS.items():
+                w.add_topic(topic, type_name, qos)
+            if how == 'one':
+                for topic, data, log in encoded:
+                    w.write(topic, data, log)
+            else:
+                i, k = 0, 1
+                while i < len(encoded):
+                    w.write_many(encoded[i:i + k])
+                    i, k = i + k, k % 37 + 1
+            assert w.chunk_count > 3
+        paths.append(path)
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+
+
+def test_write_many_stops_at_a_bad_message(tmp_path):
+    with BagWriter(tmp_path / 'a.mcap') as w:
+        w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        data = cdr.encode(None, cdr.Clock(cdr.Time.from_ns(5)))
+        with pytest.raises(ValueError, match="unknown topic '/nope'"):
+            w.write_many([('/clock', data, 5), ('/nope', data, 6), ('/clock', data, 7)])
+        assert w.message_count == 1
+        with pytest.raises(ValueError, match=r'\[0, 2\*\*64\)'):
+            w.write_many([('/clock', data, -1)])
+        assert w.message_count == 1
+
+
 def test_writer_api_errors(tmp_path):
     with BagWriter(tmp_path / 'a.mcap') as w:
         cid = w.add_topic('/x', 'geometry_msgs/msg/Vector3Stamped')

@@ -82,7 +82,7 @@ def test_unwritable_path_raises_and_write_error_stops_recording(tmp_path):
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, 'No space left on device')
-    inner._bag.write = full                         # the disk fills up
+    inner._bag.write = inner._bag.write_many = full     # the disk fills up
     rec.write('clock', M.clock(3), 3 + 2 * REORDER_NS)
     while rec.ok() and time.monotonic() < deadline:
         time.sleep(0.01)

@@ -13,9 +13,9 @@ CDR, ``log_ns`` its simulated publish time. The ROS node's sink publishes the by
 
 from __future__ import annotations
 
+import collections
 import heapq
 import os
-import queue
 import threading
 import time
 from pathlib import Path
@@ -23,7 +23,8 @@ from pathlib import Path
 from ..interface import TOPIC, TOPICS
 from ..io.mcap_writer import BagWriter, QosProfile
 
-QUEUE_MAX = 4096            # messages waiting for the writer at most (~1-4 s of data)
+QUEUE_MAX = 16384           # messages waiting for the writer at most (~3 s of the node's)
+FLUSH_S = 0.02              # the background writer writes what came this often
 REORDER_NS = 2_000_000_000  # log time the background writer holds to write in order (sim ns)
 
 
@@ -53,6 +54,7 @@ class McapSink:
                  overwrite: bool = True, qos=None):
         keys = tuple(keys) if keys else tuple(t.key for t in TOPICS)
         self.names = {k: (names or {}).get(k, TOPIC[k].absolute) for k in keys}
+        self._keys = {n: k for k, n in self.names.items()}
         self.path = str(path)
         self.counts = dict.fromkeys(keys, 0)
         self._bag = BagWriter(self.path, compression=compression, overwrite=overwrite)
@@ -70,6 +72,19 @@ class McapSink:
         if name is not None:
             self._bag.write(name, data, log_ns, log_ns)
             self.counts[key] += 1
+
+    def write_many(self, items) -> None:
+        """``write`` of each ``(key, data, log_ns)`` in order, through the writer's batch path
+        (the same file, byte for byte)."""
+        names, counts = self.names, self.counts
+        batch = [(names[k], d, n) for k, d, n in items if k in names]
+        before = self._bag.message_count
+        try:
+            self._bag.write_many(batch)
+        finally:
+            done = self._bag.message_count - before      # all, or those before an error
+            for name, _, _ in batch[:done]:
+                counts[self._keys[name]] += 1
 
     def ok(self) -> bool:
         return self._bag.error is None and not self._bag.closed
@@ -90,7 +105,12 @@ class McapSink:
 
 class BackgroundSink:
     """``inner``'s writes in a background thread; :meth:`close` writes what is queued and
-    closes ``inner`` (from that thread: the writer finalizes its own file)."""
+    closes ``inner`` (from that thread: the writer finalizes its own file).
+
+    The writer wakes every ``FLUSH_S`` and writes what came meanwhile, not once per message: a
+    write is an append to a deque (no lock, no wake-up of the writer), and the node's ~5300
+    messages a second cost the writer ~50 wake-ups instead of one per burst (~1100 a second,
+    each ~40 us of CPU on the development VM: ``bench/bench_recording.py``)."""
 
     def __init__(self, inner, log=None):
         self.inner = inner
@@ -98,7 +118,9 @@ class BackgroundSink:
         self.error = ''
         self.dropped = 0
         self.written = 0
-        self._queue = queue.Queue(maxsize=QUEUE_MAX)
+        self._queue = collections.deque()       # (key, data, log ns); None: close
+        self._wake = threading.Event()          # close, or the queue half full: drain now
+        self._room = threading.Condition()      # a drain made room (waiting writers)
         self._closed = False
         # not a daemon: a file still being finalized at exit is finished, not cut
         self._thread = threading.Thread(target=self._run, name='spindle_sim.record')
@@ -109,23 +131,21 @@ class BackgroundSink:
         return self.inner.path
 
     def write(self, key: str, data: bytes, log_ns: int, wait: bool = False) -> None:
-        """Queue one message; when the queue is full, drop it (counted) or, with ``wait``
+        """Queue one message; when QUEUE_MAX are waiting, drop it (counted) or, with ``wait``
         (a simulation running as fast as possible: nothing is late, so nothing may be lost),
         wait for room."""
         if self._closed or self.error:
             return
-        item = (key, data, int(log_ns))
-        while True:
-            try:
-                if wait:
-                    self._queue.put(item, timeout=0.1)
-                else:
-                    self._queue.put_nowait(item)
-                return
-            except queue.Full:
+        q = self._queue
+        if len(q) >= QUEUE_MAX // 2:
+            self._wake.set()
+            while len(q) >= QUEUE_MAX:
                 if not wait or not self.ok():
                     self.dropped += 1
                     return
+                with self._room:
+                    self._room.wait(0.1)
+        q.append((key, data, int(log_ns)))
 
     def ok(self) -> bool:
         return not self.error and self._thread.is_alive()
@@ -135,31 +155,50 @@ class BackgroundSink:
         # but not exactly log-time order (the decimated thread can lag the blocks by a few
         # hundred ms of simulated time): a heap holds REORDER_NS of log time, so the file's
         # messages are in log-time order (what a reader without the indexes sees).
+        from .integrator import os_thread_name
+        os_thread_name('spindle.record')
         heap, seq, newest = [], 0, -1
+        q, push, pop, write = self._queue, heapq.heappush, heapq.heappop, self.inner.write
+        many = getattr(self.inner, 'write_many', None)   # (McapSink: the batch path)
+        closing = False
         try:
-            while True:
-                item = self._queue.get()
-                if item is not None:
-                    heapq.heappush(heap, (item[2], seq, item))
+            while not closing:
+                self._wake.wait(FLUSH_S)
+                self._wake.clear()
+                while q:
+                    item = q.popleft()
+                    if item is None:
+                        closing = True
+                        break
+                    push(heap, (item[2], seq, item))
                     seq += 1
-                    newest = max(newest, item[2])
+                    if item[2] > newest:
+                        newest = item[2]
+                with self._room:
+                    self._room.notify_all()
+                ready = []
+                while heap and (closing or heap[0][0] <= newest - REORDER_NS):
+                    ready.append(pop(heap)[2])
                 try:
-                    while heap and (item is None or heap[0][0] <= newest - REORDER_NS):
-                        self.inner.write(*heapq.heappop(heap)[2])
-                        self.written += 1
+                    if many is not None:
+                        before = self.inner.written
+                        try:
+                            many(ready)
+                        finally:
+                            self.written += self.inner.written - before
+                    else:
+                        for item in ready:
+                            write(*item)
+                            self.written += 1
                 except Exception as exc:              # noqa: BLE001 - report, keep simulating
                     self.error = f'recording to {self.path} stopped: {exc}'
                     if self.log:
                         self.log.error(self.error)
                     break
-                if item is None:
-                    break
         finally:
-            try:                                      # empty the queue: nothing blocks on it
-                while True:
-                    self._queue.get_nowait()
-            except queue.Empty:
-                pass
+            q.clear()                                 # nothing waits on it
+            with self._room:
+                self._room.notify_all()
             try:
                 self.inner.close()
             except Exception as exc:                  # noqa: BLE001 - report once
@@ -171,7 +210,8 @@ class BackgroundSink:
         ``timeout`` the file is finalized in the background."""
         self._closed = True
         if self._thread.is_alive():
-            self._queue.put(None)
+            self._queue.append(None)
+            self._wake.set()
             self._thread.join(timeout)
             if self._thread.is_alive() and self.log:
                 self.log.warning(f'recording to {self.path}: still writing after {timeout:g} s; '

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import errno as _errno
 import os
+import struct
 import threading
 from dataclasses import asdict, dataclass
 from typing import Any, Iterable, Mapping, Sequence
@@ -34,6 +35,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import yaml
 from mcap import __version__ as _MCAP_VERSION
 from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as _McapWriter
@@ -54,6 +56,9 @@ COMPRESSIONS = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD,
 LIBRARY = f'spindle_sim/{_SPINDLE_VERSION} mcap-python/{_MCAP_VERSION}'
 # RMW_DURATION_INFINITE as rosbag2 Jazzy writes it: {sec: INT64_MAX // 1e9, nsec: remainder}.
 DURATION_INFINITE = (9223372036, 854775807)
+# a Message record's head: opcode, record length, channel id, sequence, log and publish time
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+_OPCODE_MESSAGE = int(Opcode.MESSAGE)
 _TIME_MAX_NS = 9223372036854775807  # std::chrono::nanoseconds::max(), rosbag2's "no message yet"
 _os_write = os.write  # indirection so tests can inject write failures
 
@@ -384,6 +389,64 @@ class BagWriter:
                 self._start = log_time
             if self._end is None or log_time > self._end:
                 self._end = log_time
+
+    def write_many(self, items: Iterable[tuple[str, Any, int]]) -> None:
+        """Append serialized messages ``(topic, data, log_time_ns)`` in order, each published at
+        its log time: the same file, byte for byte, as :meth:`write` one by one (tested), at a
+        fraction of the cost (~1.5 us a message against ~8: the recorder writes ~5300 a second).
+        ``mcap``'s Writer (1.6.0 pinned) builds each Message record through several calls; here
+        its statistics, the chunk's message index and the record go in as its ``add_message``
+        and ``ChunkBuilder.add_message`` put them, and a full chunk is finalized by the
+        Writer itself. An error stops at that message: the ones before it are written."""
+        with self._lock:
+            self._check_open()
+            w = self._mcap
+            cb = w._Writer__chunk_builder
+            st = w._Writer__statistics
+            limit = w._Writer__chunk_size
+            if cb is None:                                # (never: BagWriter always chunks)
+                raise RuntimeError('write_many needs a chunked mcap Writer')
+            counts, topics, head = st.channel_message_counts, self._topics, _MESSAGE_HEAD.pack
+            indices = cb.message_indices
+            buf = cb.record_writer._buffer
+            for topic, data, log_time_ns in items:
+                t = topics.get(topic)
+                if t is None:
+                    raise ValueError(f'unknown topic {topic!r}: call add_topic first')
+                if not isinstance(data, (bytes, bytearray)):
+                    data = memoryview(data).cast('B')
+                log = int(log_time_ns)
+                if not 0 <= log < 2**64:
+                    raise ValueError(f'message times must be in [0, 2**64) ns, got {log_time_ns}')
+                ch = t.channel_id
+                # Writer.add_message: the file's statistics
+                if st.message_count == 0 or log < st.message_start_time:
+                    st.message_start_time = log
+                if log > st.message_end_time:
+                    st.message_end_time = log
+                counts[ch] += 1
+                st.message_count += 1
+                # ChunkBuilder.add_message: the chunk's times, its message index, the record
+                if cb.num_messages == 0 or log < cb.message_start_time:
+                    cb.message_start_time = log
+                if log > cb.message_end_time:
+                    cb.message_end_time = log
+                index = indices.get(ch)
+                if index is None:
+                    index = indices[ch] = MessageIndex(channel_id=ch, records=[])
+                index.records.append((log, buf.tell()))
+                cb.num_messages += 1
+                buf.write(head(_OPCODE_MESSAGE, 22 + len(data), ch, 0, log, log))
+                buf.write(data)
+                t.count += 1
+                self.message_count += 1
+                if self._start is None or log < self._start:
+                    self._start = log
+                if self._end is None or log > self._end:
+                    self._end = log
+                if buf.tell() > limit:                    # the Writer finalizes the chunk
+                    self._chunked(w._Writer__maybe_finalize_chunk)
+                    buf = cb.record_writer._buffer        # (a new one after the chunk)
 
     def write_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
         """Append ``chunk``, a Chunk record read from another file, as it is (same bytes), with
