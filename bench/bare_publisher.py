@@ -3,8 +3,8 @@
 The engine runs headless first (``--sim-seconds`` of the default settings, as fast as possible),
 its messages kept as the exact CDR bytes the node publishes; then this process creates the same
 publishers (same topics, types and QoS as the node) and publishes those bytes again, in a loop,
-each at its simulated time paced by the wall clock, until SIGINT: once a millisecond (the
-node's ``DEC_PAUSE_S``) every message due is sent, as the node's decimated thread sends its
+each at its simulated time paced by the wall clock, until SIGINT: every message due is sent,
+then the loop sleeps ``DEC_PAUSE_S`` (1 ms), as the node's decimated thread sends its
 streams. No simulation runs meanwhile: its CPU is what ROS itself costs for the node's traffic.
 ``bench_node.py --bare`` measures it next to the node. Prints ``ready`` once publishing.
 """
@@ -75,13 +75,12 @@ def main(argv=None) -> int:
     t0_ns = msgs[0][0]
     period = (msgs[-1][0] - t0_ns) * 1e-9 + 0.01
     print('ready', len(msgs), flush=True)
-    # the node's schedule: its decimated thread wakes once a millisecond and sends what is due
-    # (DEC_PAUSE_S); here the blocks go out on the same ticks (the node's publish thread wakes
-    # for them on its own: ~100 more wake-ups a second there, not here)
+    # the node's schedule: its decimated thread sends what is due, then sleeps DEC_PAUSE_S; here
+    # the blocks go out on the same passes (the node's publish thread wakes for them on its own:
+    # ~100 more wake-ups a second there, not here)
     start = time.monotonic()
     cycle = 0
     i = 0
-    tick = 0
     while not stop:
         now = time.monotonic()
         while True:                           # every message due by now
@@ -93,8 +92,7 @@ def main(argv=None) -> int:
             if i == len(msgs):
                 i = 0
                 cycle += 1
-        tick += 1
-        time.sleep(max(0.0, start + tick * TICK_S - time.monotonic()))
+        time.sleep(TICK_S)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -24,7 +24,6 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -101,8 +100,8 @@ def child(seconds: float) -> dict:
     wall = w1 - w0
     threads = {k: ((s1[k][0] - s0.get(k, (0, 0))[0]) / 1e9 / wall,
                    (s1[k][1] - s0.get(k, (0, 0))[1]) / wall) for k in s1}
-    main = threading.current_thread().name
-    threads.pop(main, None)                         # this thread slept (the probe)
+    with open('/proc/thread-self/comm') as f:       # this thread slept (the probe)
+        threads.pop(f.read().strip(), None)
     fast = Simulation(dict(values, real_time_factor=0.0), model, Discard(), Log())
     fast.run(int(fs))                               # warm
     c0 = time.thread_time()

@@ -315,7 +315,12 @@ def test_write_many_writes_the_same_file_byte_for_byte(tmp_path, messages, compr
     batches of every size."""
     encoded = [(topic, cdr.encode(None, value), log) for topic, log, _, value in messages] * 3
     encoded = [(t, d, n + (-1) ** i * 7) for i, (t, d, n) in enumerate(encoded)]
-    paths = []
+    # the last message is not the latest (the end times must be the maximum, not the last),
+    # and one message's data is a memoryview
+    t, d, _ = encoded[5]
+    encoded[5] = (t, memoryview(d), encoded[5][2])
+    encoded.append((t, d, 2_100_000_000))
+    paths, counters = [], []
     for how in ('one', 'many'):
         (tmp_path / how).mkdir()
         path = tmp_path / how / 'rec.mcap'        # (the name is in the rosbag2 metadata)
@@ -331,7 +336,9 @@ def test_write_many_writes_the_same_file_byte_for_byte(tmp_path, messages, compr
                     w.write_many(encoded[i:i + k])
                     i, k = i + k, k % 37 + 1
             assert w.chunk_count > 3
+            counters.append((w.message_count, w.flushed_count, w.chunk_count))
         paths.append(path)
+    assert counters[0] == counters[1]
     assert paths[0].read_bytes() == paths[1].read_bytes()
 
 

@@ -57,6 +57,19 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
     assert len(times) == 250 and times == sorted(times)
 
 
+def test_background_sink_queues_and_counts_only_the_recorded_topics(tmp_path):
+    from spindle_sim.io.mcap_reader import iter_messages
+    msgs = _messages()
+    rec = BackgroundSink(McapSink(str(tmp_path / 'c.mcap'), ['clock', 'decimated']))
+    for k in range(30):
+        for key, data in msgs.items():
+            rec.write(key, data, 1_000_000 * (k + 1), wait=True)
+    assert len(rec._queue) <= 60                    # the others were never queued
+    rec.close()
+    assert (rec.written, rec.dropped, rec.error) == (60, 0, '')
+    assert len(list(iter_messages(rec.path))) == 60
+
+
 def test_mcap_sink_records_only_its_topics_under_the_given_names(tmp_path):
     from spindle_sim.io.mcap_reader import BagReader
     path = tmp_path / 'a.mcap'

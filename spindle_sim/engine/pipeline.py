@@ -40,7 +40,8 @@ from .diagnostics import DiagnosticsReporter
 from .integrator import CHUNK_BLOCKS, Integrator, os_thread_name
 from .measurement import Measurement
 
-CHUNK_BLOCKS_PACED = CHUNK_BLOCKS  # ... and when paced: the same (half the wake-ups of 4)
+CHUNK_BLOCKS_PACED = CHUNK_BLOCKS  # blocks per chunk when paced: as headless (4 woke the
+                                  # threads twice as often: 2.4 points of a core more)
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once

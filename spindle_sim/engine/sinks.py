@@ -109,8 +109,9 @@ class BackgroundSink:
 
     The writer wakes every ``FLUSH_S`` and writes what came meanwhile, not once per message: a
     write is an append to a deque (no lock, no wake-up of the writer), and the node's ~5300
-    messages a second cost the writer ~50 wake-ups instead of one per burst (~1100 a second,
-    each ~40 us of CPU on the development VM: ``bench/bench_recording.py``)."""
+    messages a second cost the writer ~70 wake-ups a second instead of one per burst (1163 a
+    second, each ~40 us of CPU on the development VM: ``bench/bench_recording.py``). Messages
+    of topics ``inner`` does not record (its ``names``) are not queued."""
 
     def __init__(self, inner, log=None):
         self.inner = inner
@@ -122,6 +123,7 @@ class BackgroundSink:
         self._wake = threading.Event()          # close, or the queue half full: drain now
         self._room = threading.Condition()      # a drain made room (waiting writers)
         self._closed = False
+        self._keys = getattr(inner, 'names', None)   # what inner records (None: everything)
         # not a daemon: a file still being finalized at exit is finished, not cut
         self._thread = threading.Thread(target=self._run, name='spindle_sim.record')
         self._thread.start()
@@ -134,7 +136,7 @@ class BackgroundSink:
         """Queue one message; when QUEUE_MAX are waiting, drop it (counted) or, with ``wait``
         (a simulation running as fast as possible: nothing is late, so nothing may be lost),
         wait for room."""
-        if self._closed or self.error:
+        if self._closed or self.error or (self._keys is not None and key not in self._keys):
             return
         q = self._queue
         if len(q) >= QUEUE_MAX // 2:
@@ -143,8 +145,9 @@ class BackgroundSink:
                 if not wait or not self.ok():
                     self.dropped += 1
                     return
-                with self._room:
-                    self._room.wait(0.1)
+                with self._room:                # (checked again under the lock: no lost
+                    if len(q) >= QUEUE_MAX:     # notify between the check and the wait)
+                        self._room.wait(0.1)
         q.append((key, data, int(log_ns)))
 
     def ok(self) -> bool:
@@ -155,13 +158,14 @@ class BackgroundSink:
         # but not exactly log-time order (the decimated thread can lag the blocks by a few
         # hundred ms of simulated time): a heap holds REORDER_NS of log time, so the file's
         # messages are in log-time order (what a reader without the indexes sees).
-        from .integrator import os_thread_name
-        os_thread_name('spindle.record')
         heap, seq, newest = [], 0, -1
-        q, push, pop, write = self._queue, heapq.heappush, heapq.heappop, self.inner.write
-        many = getattr(self.inner, 'write_many', None)   # (McapSink: the batch path)
+        q, push, pop = self._queue, heapq.heappush, heapq.heappop
         closing = False
         try:
+            from .integrator import os_thread_name
+            os_thread_name('spindle.record')
+            write = self.inner.write
+            many = getattr(self.inner, 'write_many', None)   # (McapSink: the batch path)
             while not closing:
                 self._wake.wait(FLUSH_S)
                 self._wake.clear()
@@ -195,8 +199,13 @@ class BackgroundSink:
                     if self.log:
                         self.log.error(self.error)
                     break
+        except Exception as exc:                      # noqa: BLE001 - (the set-up above)
+            self.error = self.error or f'recording to {self.path} stopped: {exc}'
         finally:
-            q.clear()                                 # nothing waits on it
+            # what was queued after the close's marker (a write racing close) or after an
+            # error is counted as dropped, not lost silently; nothing waits on the queue
+            self.dropped += sum(1 for item in q if item is not None)
+            q.clear()
             with self._room:
                 self._room.notify_all()
             try:

@@ -393,7 +393,7 @@ class BagWriter:
     def write_many(self, items: Iterable[tuple[str, Any, int]]) -> None:
         """Append serialized messages ``(topic, data, log_time_ns)`` in order, each published at
         its log time: the same file, byte for byte, as :meth:`write` one by one (tested), at a
-        fraction of the cost (~1.5 us a message against ~8: the recorder writes ~5300 a second).
+        fraction of the cost (1.3 us a message against 8.1: the recorder writes ~5300 a second).
         ``mcap``'s Writer (1.6.0 pinned) builds each Message record through several calls; here
         its statistics, the chunk's message index and the record go in as its ``add_message``
         and ``ChunkBuilder.add_message`` put them, and a full chunk is finalized by the
@@ -438,15 +438,19 @@ class BagWriter:
                 cb.num_messages += 1
                 buf.write(head(_OPCODE_MESSAGE, 22 + len(data), ch, 0, log, log))
                 buf.write(data)
+                chunk = False
+                if buf.tell() > limit:                    # the Writer finalizes the chunk
+                    chunk = self._chunked(w._Writer__maybe_finalize_chunk)
+                    buf = cb.record_writer._buffer        # (a new one after the chunk)
+                # counted once it is in (a failed chunk write raised above), as write() does
                 t.count += 1
                 self.message_count += 1
+                if chunk:
+                    self.flushed_count = self.message_count
                 if self._start is None or log < self._start:
                     self._start = log
                 if self._end is None or log > self._end:
                     self._end = log
-                if buf.tell() > limit:                    # the Writer finalizes the chunk
-                    self._chunked(w._Writer__maybe_finalize_chunk)
-                    buf = cb.record_writer._buffer        # (a new one after the chunk)
 
     def write_chunk(self, chunk: Chunk, indexes: Sequence[MessageIndex]) -> None:
         """Append ``chunk``, a Chunk record read from another file, as it is (same bytes), with
