@@ -40,8 +40,9 @@ from .diagnostics import DiagnosticsReporter
 from .integrator import CHUNK_BLOCKS, Integrator, os_thread_name
 from .measurement import Measurement
 
-CHUNK_BLOCKS_PACED = CHUNK_BLOCKS  # blocks per chunk when paced: as headless (4 woke the
-                                  # threads twice as often: 2.4 points of a core more)
+CHUNK_BLOCKS_PACED = 4         # ... and when paced (parameter changes: <= 3 chunks later; 8
+                               # saved 2 points of CPU but starved a subscriber beside a CPU
+                               # hog: docs/benchmarks.md)
 SWITCH_INTERVAL_S = 0.0005     # sys.setswitchinterval while the engine runs
 QUEUE_CHUNKS = 2               # integrated chunks waiting for the publisher at most
 WAIT_SLICE_S = 0.05            # pacing waits in slices, so a new real_time_factor acts at once
