@@ -109,7 +109,7 @@ class BackgroundSink:
 
     The writer wakes every ``FLUSH_S`` and writes what came meanwhile, not once per message: a
     write is an append to a deque (no lock, no wake-up of the writer), and the node's ~5300
-    messages a second cost the writer ~70 wake-ups a second instead of one per burst (1163 a
+    messages a second cost the writer ~80 wake-ups a second instead of one per burst (1163 a
     second, each ~40 us of CPU on the development VM: ``bench/bench_recording.py``). Messages
     of topics ``inner`` does not record (its ``names``) are not queued."""
 
