@@ -58,16 +58,29 @@ def test_background_sink_writes_a_bag_other_readers_read(tmp_path):
 
 
 def test_background_sink_queues_and_counts_only_the_recorded_topics(tmp_path):
-    from spindle_sim.io.mcap_reader import iter_messages
+    class Inner:                                    # takes whatever it is handed
+        names = {'clock': '/clock', 'decimated': '/d'}
+        path, written, got = str(tmp_path / 'x'), 0, []
+
+        def write(self, key, data, log_ns):     # (a sink's; the batch path is taken)
+            raise AssertionError('write_many expected')
+
+        def write_many(self, items):
+            self.got += [k for k, _, _ in items]
+            self.written += len(items)
+
+        def close(self):
+            pass
     msgs = _messages()
-    rec = BackgroundSink(McapSink(str(tmp_path / 'c.mcap'), ['clock', 'decimated']))
+    inner = Inner()
+    rec = BackgroundSink(inner)
     for k in range(30):
         for key, data in msgs.items():
             rec.write(key, data, 1_000_000 * (k + 1), wait=True)
-    assert len(rec._queue) <= 60                    # the others were never queued
     rec.close()
+    assert not rec.error, rec.error
+    assert sorted(set(inner.got)) == ['clock', 'decimated'] and len(inner.got) == 60
     assert (rec.written, rec.dropped, rec.error) == (60, 0, '')
-    assert len(list(iter_messages(rec.path))) == 60
 
 
 def test_mcap_sink_records_only_its_topics_under_the_given_names(tmp_path):

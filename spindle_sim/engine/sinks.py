@@ -54,7 +54,6 @@ class McapSink:
                  overwrite: bool = True, qos=None):
         keys = tuple(keys) if keys else tuple(t.key for t in TOPICS)
         self.names = {k: (names or {}).get(k, TOPIC[k].absolute) for k in keys}
-        self._keys = {n: k for k, n in self.names.items()}
         self.path = str(path)
         self.counts = dict.fromkeys(keys, 0)
         self._bag = BagWriter(self.path, compression=compression, overwrite=overwrite)
@@ -77,14 +76,13 @@ class McapSink:
         """``write`` of each ``(key, data, log_ns)`` in order, through the writer's batch path
         (the same file, byte for byte)."""
         names, counts = self.names, self.counts
-        batch = [(names[k], d, n) for k, d, n in items if k in names]
+        keys = [k for k, _, _ in items if k in names]
         before = self._bag.message_count
         try:
-            self._bag.write_many(batch)
+            self._bag.write_many([(names[k], d, n) for k, d, n in items if k in names])
         finally:
-            done = self._bag.message_count - before      # all, or those before an error
-            for name, _, _ in batch[:done]:
-                counts[self._keys[name]] += 1
+            for k in keys[:self._bag.message_count - before]:   # all, or those before an error
+                counts[k] += 1
 
     def ok(self) -> bool:
         return self._bag.error is None and not self._bag.closed
@@ -123,7 +121,7 @@ class BackgroundSink:
         self._wake = threading.Event()          # close, or the queue half full: drain now
         self._room = threading.Condition()      # a drain made room (waiting writers)
         self._closed = False
-        self._keys = getattr(inner, 'names', None)   # what inner records (None: everything)
+        self._recorded = getattr(inner, 'names', None)   # inner's topics (None: every one)
         # not a daemon: a file still being finalized at exit is finished, not cut
         self._thread = threading.Thread(target=self._run, name='spindle_sim.record')
         self._thread.start()
@@ -136,7 +134,8 @@ class BackgroundSink:
         """Queue one message; when QUEUE_MAX are waiting, drop it (counted) or, with ``wait``
         (a simulation running as fast as possible: nothing is late, so nothing may be lost),
         wait for room."""
-        if self._closed or self.error or (self._keys is not None and key not in self._keys):
+        recorded = self._recorded
+        if self._closed or self.error or (recorded is not None and key not in recorded):
             return
         q = self._queue
         if len(q) >= QUEUE_MAX // 2:
